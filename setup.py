@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "tracked_ems"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(include=["tracked_ems", "tracked_ems.*"]),
+    package_data={"tracked_ems": ["data/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="tracked_ems developers",
+    maintainer_email="dev@tracked-ems.invalid",
+    description="Energy management for a series-hybrid unmanned tracked vehicle",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "tracked-ems = tracked_ems.cli:main",
+        ],
+    },
+)

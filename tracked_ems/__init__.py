@@ -1,0 +1,1 @@
+"""tracked_ems: energy management for a series-hybrid unmanned tracked vehicle."""

@@ -1,0 +1,139 @@
+"""One loader for every parameter file: YAML in ``config/`` -> frozen dataclasses.
+
+Files are either plain mappings or ROS 2 parameter files
+(``node_name: {ros__parameters: {...}}``); both load the same way, so a node's ROS
+parameters and the core dataclass fields are the same names.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+T = TypeVar("T")
+
+_ENV_CONFIG_DIR = "TRACKED_EMS_CONFIG_DIR"
+
+
+def config_dir() -> Path:
+    """The folder holding the YAML files: $TRACKED_EMS_CONFIG_DIR, the source tree, or the install share."""
+    env = os.environ.get(_ENV_CONFIG_DIR)
+    if env:
+        return Path(env)
+    source_tree = Path(__file__).resolve().parents[1] / "config"
+    if source_tree.is_dir():
+        return source_tree
+    return Path(sys.prefix) / "share" / "tracked_ems" / "config"
+
+
+def config_path(name: str) -> Path:
+    """Path of ``config/<name>`` (``.yaml`` added when missing)."""
+    file_name = name if name.endswith((".yaml", ".yml")) else f"{name}.yaml"
+    return config_dir() / file_name
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    """Read a YAML mapping; a ROS parameter file is unwrapped to its ``ros__parameters``."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: parameter file not found") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping at the top level")
+    if len(data) == 1:
+        (inner,) = data.values()
+        if isinstance(inner, dict) and "ros__parameters" in inner:
+            params = inner["ros__parameters"]
+            if not isinstance(params, dict):
+                raise ValueError(f"{path}: ros__parameters must be a mapping")
+            return params
+    return data
+
+
+def _coerce(value: Any, hint: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{where}: expected a mapping, got {value!r}")
+        return from_mapping(hint, value, where)  # type: ignore[arg-type]
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{where}: expected a number, got {value!r}")
+        result = float(value)
+        if result != result or result in (float("inf"), float("-inf")):
+            raise ValueError(f"{where}: must be finite, got {value!r}")
+        return result
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: expected a string, got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{where}: expected a list, got {value!r}")
+        (item_hint, _ellipsis) = typing.get_args(hint)
+        return tuple(_coerce(v, item_hint, f"{where}[{i}]") for i, v in enumerate(value))
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if value is None:
+            return None
+        return _coerce(value, args[0], where)
+    return value
+
+
+def from_mapping(cls: type[T], data: Mapping[str, Any], where: str) -> T:
+    """Build dataclass ``cls`` from ``data``; unknown, missing or mistyped keys raise ValueError."""
+    if not dataclasses.is_dataclass(cls):
+        raise TypeError(f"{cls!r} is not a dataclass")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ValueError(f"{where}: unknown parameter(s) {', '.join(unknown)}")
+    kwargs: dict[str, Any] = {}
+    for name, field in fields.items():
+        if name in data:
+            kwargs[name] = _coerce(data[name], hints[name], f"{where}.{name}")
+        elif field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING:
+            raise ValueError(f"{where}: missing parameter {name}")
+    return cls(**kwargs)
+
+
+def load_params(cls: type[T], name: str, section: str | None = None, path: Path | None = None) -> T:
+    """Load ``cls`` from ``config/<name>.yaml`` (or ``path``), optionally from one top-level section."""
+    file_path = path if path is not None else config_path(name)
+    data: Any = read_yaml(file_path)
+    where = str(file_path)
+    if section is not None:
+        if section not in data:
+            raise ValueError(f"{file_path}: missing section {section}")
+        data = data[section]
+        where = f"{file_path}:{section}"
+    return from_mapping(cls, data, where)
+
+
+def to_mapping(obj: Any) -> dict[str, Any]:
+    """Plain dict of a (nested) dataclass, tuples as lists: for JSON export and ROS parameters."""
+    def convert(value: Any) -> Any:
+        if isinstance(value, tuple):
+            return [convert(v) for v in value]
+        return value
+
+    return {k: convert(v) for k, v in dataclasses.asdict(obj).items()}

@@ -1,0 +1,90 @@
+"""Internal-resistance battery pack (paper eq. 5, 6, 12).
+
+Sign convention: battery power ``p_batt_w`` at the terminals, positive = discharging.
+Voc and R are taken at the SOC at the start of the step (eq. 6); R is the discharge or
+charge resistance by the sign of the power.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tracked_ems.model.maps import ComponentMaps
+from tracked_ems.model.params import BatteryParams
+
+FloatArray = NDArray[np.float64]
+
+SECONDS_PER_HOUR = 3600.0
+
+
+def soc_rate_per_s(voc_v: ArrayLike, r_ohm: ArrayLike, p_batt_w: ArrayLike, capacity_as: float) -> FloatArray:
+    """Eq. (5): dSOC/dt = -(Voc - sqrt(Voc^2 - 4 R P_b)) / (2 R C_b), C_b in ampere-seconds."""
+    voc = np.asarray(voc_v, dtype=float)
+    r = np.asarray(r_ohm, dtype=float)
+    p = np.asarray(p_batt_w, dtype=float)
+    disc = voc**2 - 4.0 * r * p
+    if np.any(disc < 0):
+        raise ValueError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p):.0f} W")
+    return -(voc - np.sqrt(disc)) / (2.0 * r * capacity_as)
+
+
+def soc_next(soc: ArrayLike, voc_v: ArrayLike, r_ohm: ArrayLike, p_batt_w: ArrayLike,
+             capacity_as: float, dt_s: float) -> FloatArray:
+    """Eq. (6): SOC(k+1) = SOC(k) + dt * eq. (5) at the step's start values."""
+    return np.asarray(soc, dtype=float) + dt_s * soc_rate_per_s(voc_v, r_ohm, p_batt_w, capacity_as)
+
+
+def battery_power_from_dsoc_w(dsoc: ArrayLike, voc_v: ArrayLike, r_ohm: ArrayLike,
+                              capacity_as: float, dt_s: float) -> FloatArray:
+    """Eq. (12): P_b = -Voc C_b dSOC - (C_b dSOC)^2 R, per second of step (current I = -C_b dSOC / dt)."""
+    current_a = -capacity_as * np.asarray(dsoc, dtype=float) / dt_s
+    return np.asarray(voc_v, dtype=float) * current_a - current_a**2 * np.asarray(r_ohm, dtype=float)
+
+
+@dataclass(frozen=True)
+class Battery:
+    """The pack: tables from the derived maps, limits and capacity from the parameters."""
+
+    params: BatteryParams
+    soc_table: FloatArray
+    voc_table_v: FloatArray
+    r_dis_table_ohm: FloatArray
+    r_chg_table_ohm: FloatArray
+
+    @classmethod
+    def from_maps(cls, params: BatteryParams, maps: ComponentMaps) -> Battery:
+        return cls(params, maps.battery_soc, maps.battery_voc_v, maps.battery_r_dis_ohm, maps.battery_r_chg_ohm)
+
+    @property
+    def capacity_as(self) -> float:
+        return self.params.capacity_ah * SECONDS_PER_HOUR
+
+    def voc_v(self, soc: ArrayLike) -> FloatArray:
+        return np.interp(np.asarray(soc, dtype=float), self.soc_table, self.voc_table_v)
+
+    def r_ohm(self, soc: ArrayLike, p_batt_w: ArrayLike) -> FloatArray:
+        """Discharge resistance for P >= 0, charge resistance for P < 0."""
+        s = np.asarray(soc, dtype=float)
+        r_dis = np.interp(s, self.soc_table, self.r_dis_table_ohm)
+        r_chg = np.interp(s, self.soc_table, self.r_chg_table_ohm)
+        return np.where(np.asarray(p_batt_w) >= 0.0, r_dis, r_chg)
+
+    def soc_next(self, soc: ArrayLike, p_batt_w: ArrayLike, dt_s: float) -> FloatArray:
+        """Eq. (6) with this pack's Voc(SOC), R(SOC) and capacity."""
+        return soc_next(soc, self.voc_v(soc), self.r_ohm(soc, p_batt_w), p_batt_w, self.capacity_as, dt_s)
+
+    def power_from_dsoc_w(self, soc: ArrayLike, dsoc: ArrayLike, dt_s: float) -> FloatArray:
+        """Eq. (12) with this pack's tables (R chosen by the sign of dSOC)."""
+        r = self.r_ohm(soc, -np.asarray(dsoc, dtype=float))
+        return battery_power_from_dsoc_w(dsoc, self.voc_v(soc), r, self.capacity_as, dt_s)
+
+    def charge_limit_w(self, soc: float) -> float:
+        """Largest charging power magnitude accepted at this SOC (0 at the hard maximum)."""
+        return 0.0 if soc >= self.params.soc_hard_max else self.params.p_charge_max_w
+
+    def discharge_limit_w(self, soc: float) -> float:
+        """Largest discharging power at this SOC (0 at the hard minimum)."""
+        return 0.0 if soc <= self.params.soc_hard_min else self.params.p_discharge_max_w

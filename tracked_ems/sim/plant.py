@@ -1,0 +1,125 @@
+"""Series-hybrid plant, fixed step: vehicle, genset and battery on one DC bus.
+
+Per step [t, t+dt): the genset follows its setpoint within speed range, rate limit and
+envelopes; the vehicle follows the commanded end-of-step speed within the traction motors'
+force and power limits and what genset + battery can supply; the battery takes the rest:
+``p_gen_w + p_batt_w = p_req_w + p_brake_w`` exactly, where ``p_brake_w >= 0`` is regenerated
+power the battery cannot accept (friction brakes). If the genset would charge the battery
+beyond its limit, the genset's torque is reduced.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tracked_ems.model.genset import GensetStep
+from tracked_ems.model.powertrain import Powertrain
+from tracked_ems.model.vehicle import demand_power_w, max_acceleration_mps2, motor_limited_bus_power_w
+
+
+@dataclass(frozen=True)
+class GensetCommand:
+    """What an EMS commands for one step (the core form of the setpoint message)."""
+
+    engine_speed_rpm: float
+    generator_torque_nm: float
+
+
+@dataclass(frozen=True)
+class PlantState:
+    t_s: float
+    soc: float
+    engine_speed_rpm: float
+    v_mps: float
+    distance_m: float = 0.0
+    fuel_g: float = 0.0
+
+
+@dataclass(frozen=True)
+class Road:
+    """Conditions over one step (from the drive)."""
+
+    grade_rad: float
+    rolling_resistance: float
+    curvature_1pm: float
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One trace row: values over [t, t+dt), ``soc`` and ``engine_speed_start_rpm`` at its start."""
+
+    t_s: float
+    dt_s: float
+    v_mps: float
+    a_mps2: float
+    yaw_rate_radps: float
+    grade_rad: float
+    p_req_w: float
+    p_batt_w: float
+    p_gen_w: float
+    p_brake_w: float
+    engine_speed_rpm: float
+    engine_torque_nm: float
+    generator_torque_nm: float
+    fuel_rate_gps: float
+    soc: float
+    engine_speed_start_rpm: float
+    speed_limited: bool  # the vehicle could not reach the commanded speed
+    genset_limited: bool  # the setpoint was clipped
+
+
+class Plant:
+    """Steps the powertrain; pure function of state, road, commanded speed and setpoint."""
+
+    def __init__(self, powertrain: Powertrain, dt_s: float = 1.0) -> None:
+        if not dt_s > 0:
+            raise ValueError(f"plant step dt_s must be > 0, got {dt_s}")
+        self.powertrain = powertrain
+        self.dt_s = dt_s
+
+    def initial_state(self, soc: float | None = None, v_mps: float = 0.0) -> PlantState:
+        lim = self.powertrain.params.limits
+        return PlantState(0.0, lim.soc_initial if soc is None else soc, lim.engine_speed_min_rpm, v_mps)
+
+    def step(self, state: PlantState, road: Road, v_cmd_mps: float, command: GensetCommand) -> tuple[
+            PlantState, StepRecord]:
+        pt, dt = self.powertrain, self.dt_s
+        vp = pt.params.vehicle
+        gs = pt.genset.step(state.engine_speed_rpm, command.engine_speed_rpm, command.generator_torque_nm, dt)
+        discharge_lim = pt.battery.discharge_limit_w(state.soc)
+        charge_lim = pt.battery.charge_limit_w(state.soc)
+
+        v0 = state.v_mps
+        a = (max(v_cmd_mps, 0.0) - v0) / dt
+        bus_max = min(vp.motor_power_max_w, gs.p_gen_w + discharge_lim)
+        v_guess = v0 + 0.5 * a * dt
+        a_max = max_acceleration_mps2(v0, dt, road.grade_rad, road.curvature_1pm * v_guess,
+                                      road.rolling_resistance, bus_max, vp)
+        speed_limited = a > a_max + 1e-9
+        a = max(min(a, a_max), -v0 / dt)
+        v_mean = v0 + 0.5 * a * dt
+        yaw = road.curvature_1pm * v_mean
+        p_req = float(motor_limited_bus_power_w(
+            demand_power_w(v_mean, a, road.grade_rad, yaw, road.rolling_resistance, vp), vp))
+
+        p_brake = 0.0
+        if p_req - gs.p_gen_w < -charge_lim and p_req < 0.0:
+            p_brake = min(-charge_lim - (p_req - gs.p_gen_w), -p_req)
+        if p_req + p_brake - gs.p_gen_w < -charge_lim - 1e-9:
+            capped = pt.genset.step(state.engine_speed_rpm, command.engine_speed_rpm, command.generator_torque_nm,
+                                    dt, p_gen_max_w=p_req + p_brake + charge_lim)
+            gs = GensetStep(**{**capped.__dict__, "limited": True})
+        p_batt = p_req + p_brake - gs.p_gen_w
+
+        soc_next = float(pt.battery.soc_next(state.soc, p_batt, dt))
+        record = StepRecord(
+            t_s=state.t_s, dt_s=dt, v_mps=v_mean, a_mps2=a, yaw_rate_radps=yaw, grade_rad=road.grade_rad,
+            p_req_w=p_req, p_batt_w=p_batt, p_gen_w=gs.p_gen_w, p_brake_w=p_brake,
+            engine_speed_rpm=gs.speed_mean_rpm, engine_torque_nm=gs.engine_torque_nm,
+            generator_torque_nm=gs.generator_torque_nm, fuel_rate_gps=gs.fuel_rate_gps, soc=state.soc,
+            engine_speed_start_rpm=state.engine_speed_rpm, speed_limited=speed_limited,
+            genset_limited=gs.limited)
+        next_state = PlantState(
+            t_s=state.t_s + dt, soc=soc_next, engine_speed_rpm=gs.speed_end_rpm, v_mps=v0 + a * dt,
+            distance_m=state.distance_m + v_mean * dt, fuel_g=state.fuel_g + gs.fuel_rate_gps * dt)
+        return next_state, record
