@@ -52,6 +52,14 @@ class OperatingLine:
 
 
 @dataclass(frozen=True)
+class GensetSetpoint:
+    """What an EMS commands for one step: engine speed (speed control) and generator torque."""
+
+    engine_speed_rpm: float
+    generator_torque_nm: float
+
+
+@dataclass(frozen=True)
 class GensetStep:
     """What the genset did over one step."""
 
@@ -126,13 +134,26 @@ class Genset:
             raise ValueError("genset cannot deliver its rated power at any speed: check the maps and limits")
         return OperatingLine(powers, speeds[best], torque[best, cols], fuel[best, cols])
 
-    def step(self, speed_now_rpm: float, speed_cmd_rpm: float, generator_torque_cmd_nm: float, dt_s: float,
-             p_gen_max_w: float | None = None) -> GensetStep:
-        """Follow a setpoint for one step within speed range, rate limit, envelopes and a power cap."""
+    def reachable_speed_rpm(self, speed_now_rpm: float, speed_cmd_rpm: float, dt_s: float) -> float:
+        """End-of-step speed: the command clamped to the speed range, then rate-limited."""
         lim = self.params.limits
         target = min(max(speed_cmd_rpm, lim.engine_speed_min_rpm), lim.engine_speed_max_rpm)
         max_delta = lim.engine_speed_rate_max_rpm_per_s * dt_s
-        end = speed_now_rpm + min(max(target - speed_now_rpm, -max_delta), max_delta)
+        return speed_now_rpm + min(max(target - speed_now_rpm, -max_delta), max_delta)
+
+    def setpoint_for_power(self, speed_now_rpm: float, p_target_w: float, dt_s: float) -> GensetSetpoint:
+        """Setpoint that heads for the operating line at ``p_target_w``, torque for that power at the
+        speed actually reachable this step (within the envelopes)."""
+        p = min(max(p_target_w, 0.0), self.power_max_w)
+        end = self.reachable_speed_rpm(speed_now_rpm, float(self.operating_line.speed_for_power_rpm(p)), dt_s)
+        mean = 0.5 * (speed_now_rpm + end)
+        torque = float(self.generator_torque_for_power_nm(mean, p)[0, 0])
+        return GensetSetpoint(end, min(torque, float(self.shaft_torque_max_nm(mean))))
+
+    def step(self, speed_now_rpm: float, speed_cmd_rpm: float, generator_torque_cmd_nm: float, dt_s: float,
+             p_gen_max_w: float | None = None) -> GensetStep:
+        """Follow a setpoint for one step within speed range, rate limit, envelopes and a power cap."""
+        end = self.reachable_speed_rpm(speed_now_rpm, speed_cmd_rpm, dt_s)
         limited = abs(end - speed_cmd_rpm) > 1e-9
         mean = 0.5 * (speed_now_rpm + end)
         rate = (end - speed_now_rpm) / dt_s

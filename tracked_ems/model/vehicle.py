@@ -57,6 +57,18 @@ def motor_limited_bus_power_w(p_bus_w: ArrayLike, params: VehicleParams) -> Floa
     return np.clip(np.asarray(p_bus_w, dtype=float), -params.motor_regen_power_max_w, params.motor_power_max_w)
 
 
+def step_demand_w(v_start_mps: ArrayLike, v_end_mps: ArrayLike, dt_s: float, grade_rad: ArrayLike,
+                  curvature_1pm: ArrayLike, rolling_resistance: ArrayLike, params: VehicleParams) -> FloatArray:
+    """Bus demand over a step whose speed goes linearly from start to end: eq. (13) at the mean speed,
+    yaw rate = mean speed x curvature, clamped to the motor limits. Plant and forecasts share it."""
+    v0 = np.asarray(v_start_mps, dtype=float)
+    v1 = np.asarray(v_end_mps, dtype=float)
+    v_mean = 0.5 * (v0 + v1)
+    yaw = v_mean * np.asarray(curvature_1pm, dtype=float)
+    return motor_limited_bus_power_w(
+        demand_power_w(v_mean, (v1 - v0) / dt_s, grade_rad, yaw, rolling_resistance, params), params)
+
+
 def max_acceleration_mps2(v_mps: float, dt_s: float, grade_rad: float, yaw_rate_radps: float,
                           rolling_resistance: float, p_bus_max_w: float, params: VehicleParams) -> float:
     """Largest mean acceleration over a step that starts at ``v_mps`` within force and bus-power limits.

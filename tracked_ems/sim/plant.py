@@ -12,17 +12,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tracked_ems.model.genset import GensetStep
+from tracked_ems.model.genset import GensetSetpoint, GensetStep
 from tracked_ems.model.powertrain import Powertrain
-from tracked_ems.model.vehicle import demand_power_w, max_acceleration_mps2, motor_limited_bus_power_w
-
-
-@dataclass(frozen=True)
-class GensetCommand:
-    """What an EMS commands for one step (the core form of the setpoint message)."""
-
-    engine_speed_rpm: float
-    generator_torque_nm: float
+from tracked_ems.model.vehicle import max_acceleration_mps2, step_demand_w
 
 
 @dataclass(frozen=True)
@@ -81,7 +73,7 @@ class Plant:
         lim = self.powertrain.params.limits
         return PlantState(0.0, lim.soc_initial if soc is None else soc, lim.engine_speed_min_rpm, v_mps)
 
-    def step(self, state: PlantState, road: Road, v_cmd_mps: float, command: GensetCommand) -> tuple[
+    def step(self, state: PlantState, road: Road, v_cmd_mps: float, command: GensetSetpoint) -> tuple[
             PlantState, StepRecord]:
         pt, dt = self.powertrain, self.dt_s
         vp = pt.params.vehicle
@@ -99,8 +91,8 @@ class Plant:
         a = max(min(a, a_max), -v0 / dt)
         v_mean = v0 + 0.5 * a * dt
         yaw = road.curvature_1pm * v_mean
-        p_req = float(motor_limited_bus_power_w(
-            demand_power_w(v_mean, a, road.grade_rad, yaw, road.rolling_resistance, vp), vp))
+        p_req = float(step_demand_w(v0, v0 + a * dt, dt, road.grade_rad, road.curvature_1pm,
+                                    road.rolling_resistance, vp))
 
         p_brake = 0.0
         if p_req - gs.p_gen_w < -charge_lim and p_req < 0.0:

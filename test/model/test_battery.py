@@ -1,0 +1,60 @@
+import numpy as np
+import pytest
+
+from tracked_ems.model.battery import (
+    Battery,
+    battery_power_from_dsoc_w,
+    soc_next,
+    soc_rate_per_s,
+)
+from tracked_ems.model.powertrain import load_powertrain
+
+CAPACITY_AS = 96 * 3600.0
+
+
+def test_eq5_soc_rate_by_hand():
+    # I = (330 - sqrt(330^2 - 4*0.03*33000)) / (2*0.03) = 100.926 A; dSOC/dt = -I / C
+    assert soc_rate_per_s(330.0, 0.03, 33000.0, CAPACITY_AS) == pytest.approx(-0.00029203126540151885, rel=1e-12)
+
+
+def test_eq6_one_step_and_charging_sign():
+    assert soc_next(0.7, 330.0, 0.03, 33000.0, CAPACITY_AS, 2.0) == pytest.approx(0.7 - 2 * 0.00029203126540151885)
+    assert soc_next(0.7, 330.0, 0.03, -20000.0, CAPACITY_AS, 1.0) > 0.7
+
+
+def test_eq12_inverts_eq6():
+    dsoc = soc_next(0.7, 330.0, 0.03, 45000.0, CAPACITY_AS, 1.0) - 0.7
+    assert battery_power_from_dsoc_w(dsoc, 330.0, 0.03, CAPACITY_AS, 1.0) == pytest.approx(45000.0, rel=1e-9)
+    # by hand: dSOC = -1e-4 -> I = 34.56 A, P = 330*34.56 - 34.56^2*0.03 = 11404.8 - 35.831808
+    assert battery_power_from_dsoc_w(-1e-4, 330.0, 0.03, CAPACITY_AS, 1.0) == pytest.approx(11368.968192, rel=1e-12)
+
+
+def test_power_beyond_pack_maximum_is_an_error():
+    with pytest.raises(ValueError, match="maximum"):
+        soc_rate_per_s(330.0, 0.03, 330.0**2 / (4 * 0.03) * 1.01, CAPACITY_AS)
+
+
+def test_constant_power_discharge_matches_closed_form():
+    pack = load_powertrain().battery
+    flat = Battery(pack.params, np.array([0.0, 1.0]), np.array([330.0, 330.0]), np.array([0.03, 0.03]),
+                   np.array([0.02, 0.02]))
+    soc = 0.8
+    for _ in range(600):
+        soc = float(flat.soc_next(soc, 33000.0, 1.0))
+    assert soc == pytest.approx(0.8 - 600 * 100.92600532276492 / CAPACITY_AS, rel=1e-12)
+
+
+def test_pack_tables_and_resistance_by_sign():
+    pack = load_powertrain().battery
+    # 30 modules x 11.256 V at SOC 0.8 (ADVISOR Saft module table at 25 degC)
+    assert pack.voc_v(0.8) == pytest.approx(30 * 11.256)
+    assert pack.r_ohm(0.8, 1000.0) == pytest.approx(0.016572 * 30 / 16)
+    assert pack.r_ohm(0.8, -1000.0) == pytest.approx(0.01749 * 30 / 16)
+    assert pack.capacity_as == pytest.approx(CAPACITY_AS)
+
+
+def test_hard_limits_stop_charge_and_discharge():
+    pack = load_powertrain().battery
+    assert pack.discharge_limit_w(pack.params.soc_hard_min) == 0.0
+    assert pack.charge_limit_w(pack.params.soc_hard_max) == 0.0
+    assert pack.charge_limit_w(0.7) == pack.params.p_charge_max_w

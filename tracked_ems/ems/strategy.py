@@ -1,0 +1,61 @@
+"""What every energy-management strategy sees and returns, one control step at a time."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tracked_ems.model.genset import GensetSetpoint
+
+FloatArray = NDArray[np.float64]
+
+
+class Mode(IntEnum):
+    """Why a setpoint is what it is (same values as tracked_ems_msgs/GensetSetpoint MODE_*)."""
+
+    MPC = 0
+    FALLBACK_RULE = 1
+    BEST_EFFORT = 2
+    HOLD = 3
+    SAFE_IDLE = 4
+
+
+@dataclass(frozen=True)
+class EmsInputs:
+    """State at the start of a step and the demand forecast for the next steps ([0] = this step)."""
+
+    t_s: float
+    soc: float
+    engine_speed_rpm: float
+    p_req_forecast_w: FloatArray
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.soc) or not 0.0 <= self.soc <= 1.0:
+            raise ValueError(f"EMS input: SOC must be in [0, 1], got {self.soc}")
+        if not np.isfinite(self.engine_speed_rpm) or self.engine_speed_rpm < 0:
+            raise ValueError(f"EMS input: engine speed must be >= 0 rpm, got {self.engine_speed_rpm}")
+
+
+@dataclass(frozen=True)
+class Decision:
+    setpoint: GensetSetpoint
+    mode: Mode
+    p_gen_target_w: float
+    solve_time_s: float = 0.0
+    reason: str = ""
+    cost_fuel_g: float = float("nan")
+    cost_soc: float = float("nan")
+    soc_plan: FloatArray = field(default_factory=lambda: np.zeros(0))
+    engine_speed_plan_rpm: FloatArray = field(default_factory=lambda: np.zeros(0))
+    generator_torque_plan_nm: FloatArray = field(default_factory=lambda: np.zeros(0))
+    p_gen_plan_w: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+
+class Strategy(Protocol):
+    name: str
+
+    def decide(self, inputs: EmsInputs, dt_s: float) -> Decision: ...
