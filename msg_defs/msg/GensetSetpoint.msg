@@ -1,0 +1,29 @@
+# Operating point commanded to the engine-generator set (genset).
+# Topic: /ems/genset_setpoint (EMS -> vehicle / plant sim), once per control period.
+#
+# Engine and generator share one shaft (1:1): the vehicle controls engine speed to
+# engine_speed_rpm and the generator torque to generator_torque_nm.
+std_msgs/Header header
+
+# How this setpoint was decided.
+# MODE_MPC: DP-based model-predictive control on a valid forecast.
+# MODE_FALLBACK_RULE: power-following rule (forecast missing, stale or malformed).
+# MODE_BEST_EFFORT: MPC over its time budget; best feasible result so far.
+# MODE_HOLD: inputs (odometry/battery) stale; last safe setpoint held.
+# MODE_SAFE_IDLE: inputs stale for long; ramping to safe idle.
+uint8 MODE_MPC=0
+uint8 MODE_FALLBACK_RULE=1
+uint8 MODE_BEST_EFFORT=2
+uint8 MODE_HOLD=3
+uint8 MODE_SAFE_IDLE=4
+
+# commanded engine (= generator) shaft speed [rpm]
+float64 engine_speed_rpm
+# commanded generator torque [N*m], >= 0 while generating (load on the engine)
+float64 generator_torque_nm
+# expected electrical power delivered to the DC bus at this operating point [W]
+float64 genset_power_w
+
+uint8 mode
+# human-readable why, e.g. "forecast stale 2.4 s"; empty in MODE_MPC
+string mode_reason
