@@ -19,6 +19,7 @@ PY_BIN="${TRACKED_EMS_PYTHON:-python3.11}"
 FORCE="${TRACKED_EMS_SETUP_FORCE:-0}"
 # Bump when a step's recipe changes so existing venvs redo it.
 RECIPE_VERSION=1
+PACKAGE_RECIPE=2  # bump to redo only the package step
 
 log() { printf '[setup] %s\n' "$*"; }
 die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
@@ -54,6 +55,15 @@ run_step() {
 }
 
 T_ALL="$(now)"
+
+# Several developers share one working tree: one setup at a time (the others wait, then
+# find everything up to date).
+mkdir -p "$ROOT/build"
+exec 9> "$ROOT/build/.setup.lock"
+if ! flock -n 9; then
+    log "another setup.sh is running in this tree; waiting for it"
+    flock 9
+fi
 
 # ---------------------------------------------------------------- 1. venv
 t0="$(now)"
@@ -147,10 +157,18 @@ step_package() {
         die "pip install -e . failed (log: $plog)"
     fi
     [[ -x "$VENV/bin/tracked-ems" ]] || die "console script tracked-ems missing after install"
+    # An editable install skips setup.py's data_files; register the package in the ament
+    # index like a colcon install would, with share/ entries linked to the source tree,
+    # so get_package_share_directory("tracked_ems") finds package.xml and config/.
+    local share="$VENV/share/tracked_ems"
+    mkdir -p "$VENV/share/ament_index/resource_index/packages" "$share"
+    ln -sfn "$ROOT/resource/tracked_ems" "$VENV/share/ament_index/resource_index/packages/tracked_ems"
+    ln -sfn "$ROOT/package.xml" "$share/package.xml"
+    ln -sfn "$ROOT/config" "$share/config"
 }
 PKG_INPUTS=(setup.py)
 [[ -f setup.cfg ]] && PKG_INPUTS+=(setup.cfg)
 [[ -f pyproject.toml ]] && PKG_INPUTS+=(pyproject.toml)
-run_step package "$(hash_files "${PKG_INPUTS[@]}")-$PIP_HASH-r$RECIPE_VERSION" step_package
+run_step package "$(hash_files "${PKG_INPUTS[@]}")-$PIP_HASH-r$RECIPE_VERSION-p$PACKAGE_RECIPE" step_package
 
 log "all done in $(elapsed "$T_ALL") s (venv: $VENV; use: source scripts/env.sh)"

@@ -107,3 +107,17 @@ def test_installed_console_script_resolves() -> None:
     if not ours:
         pytest.skip("tracked_ems is not installed (run scripts/setup.sh)")
     assert callable(ours["tracked-ems"].load())
+
+
+def test_ament_index_finds_both_packages() -> None:
+    """setup.sh registers the editable tracked_ems in the venv's ament index (share/ links
+    to the source tree) and installs tracked_ems_msgs there."""
+    packages = pytest.importorskip("ament_index_python.packages")
+    try:
+        share = Path(packages.get_package_share_directory("tracked_ems"))
+    except packages.PackageNotFoundError:
+        pytest.skip("tracked_ems not registered in the ament index (run scripts/setup.sh)")
+    assert (share / "package.xml").resolve() == (REPO / "package.xml").resolve()
+    assert (share / "config").resolve() == (REPO / "config").resolve()
+    msgs_share = Path(packages.get_package_share_directory("tracked_ems_msgs"))
+    assert (msgs_share / "msg" / "GensetSetpoint.msg").is_file()
