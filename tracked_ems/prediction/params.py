@@ -19,13 +19,15 @@ class PredictorParams:
     horizon_steps: int = 5  # H_p: predicted samples at t+dt ... t+H_p*dt (paper: 5 s)
     dt_s: float = 1.0
     v_min_mps: float = 0.0  # eq. (18) lower bound
-    v_max_mps: float = 15.0  # eq. (18) upper bound: the vehicle's top speed
+    v_max_mps: float = 8.0  # eq. (18) upper bound: the top speed (= speed planner v_max_mps)
     exponential_theta: float = 0.05  # decay per step of the exponential ("index") model
     weights_dir: str = ""  # folder with trained markov/mlp/cnn_lstm files; "" = the shipped ones
 
     def __post_init__(self) -> None:
         if self.predictor not in PREDICTOR_NAMES:
-            raise ValueError(f"predictor: unknown name {self.predictor!r}, expected one of {', '.join(PREDICTOR_NAMES)}")
+            raise ValueError(
+                f"predictor: unknown name {self.predictor!r}, expected one of {', '.join(PREDICTOR_NAMES)}"
+            )
         if self.history_steps < 1:
             raise ValueError(f"history_steps must be >= 1, got {self.history_steps}")
         if self.horizon_steps < 1:

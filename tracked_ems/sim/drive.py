@@ -1,0 +1,397 @@
+"""Driving a scenario: the plan the autonomy stack makes and the speed the vehicle actually has.
+
+``PathDriver`` replans with the local speed planner every step from the vehicle's state
+(towards the next stop) and moves the vehicle with the motion controller of
+``sim.driver``; ``TraceDriver`` takes a recorded speed trace as the intention. Both are
+step-able, so the offline loop and the plant-sim node run the same code:
+
+    state = driver.initial_state()
+    while not state.done:
+        plan = driver.plan_speeds_mps(state)   # or the plan received on the topic
+        state = driver.step(state, plan)
+
+``drive_scenario`` runs that loop and returns a ``Drive``: everything the plant, the
+predictors and the EMS need, per step, with the plan known at each step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tracked_ems.model.params import VehicleParams, load_powertrain_params
+from tracked_ems.planning.curvature import path_geometry
+from tracked_ems.planning.local_planner import LocalPlanner, stops_from_dwell
+from tracked_ems.planning.params import PlannerParams, load_planner_params
+from tracked_ems.planning.resample import speed_at_times
+from tracked_ems.planning.speed_planner import SpeedProfile
+from tracked_ems.sim.driver import (
+    Course,
+    DriverParams,
+    DriveState,
+    build_course,
+    load_driver_params,
+    track_speed,
+    traction_limit_mps2,
+)
+from tracked_ems.sim.scenario import PathScenario, Scenario, TraceScenario
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Drive:
+    """A driven scenario, N steps of dt: speeds at step boundaries, road and plan per step."""
+
+    name: str
+    source: str
+    dt_s: float
+    t_s: FloatArray  # (N+1,)
+    v_mps: FloatArray  # (N+1,) actual speed at the step boundaries
+    s_m: FloatArray  # (N+1,) distance travelled
+    grade_rad: FloatArray  # (N,) means over each step
+    rolling_resistance: FloatArray  # (N,)
+    yaw_rate_radps: FloatArray  # (N,) v * kappa, mean over the step
+    curvature_1pm: FloatArray  # (N,)
+    plan_mps: FloatArray  # (N, H_p): planned speeds at t_k + dt ... t_k + H_p dt, known at step k
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.grade_rad.size)
+
+    @property
+    def horizon_steps(self) -> int:
+        return int(self.plan_mps.shape[1])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1] - self.t_s[0])
+
+    @property
+    def distance_m(self) -> float:
+        return float(self.s_m[-1] - self.s_m[0])
+
+    @property
+    def a_mps2(self) -> FloatArray:
+        """(N,) mean acceleration over each step."""
+        return np.asarray(np.diff(self.v_mps) / self.dt_s, dtype=np.float64)
+
+
+def _check_plan(plan_speeds_mps: ArrayLike, horizon_steps: int) -> FloatArray:
+    plan = np.asarray(plan_speeds_mps, dtype=np.float64).reshape(-1)
+    if plan.size < 1:
+        raise ValueError("plan_speeds_mps is empty: need at least the speed at t + dt")
+    if not np.all(np.isfinite(plan)) or np.any(plan < 0.0):
+        raise ValueError(f"plan_speeds_mps must be finite and >= 0, got {plan}")
+    return plan[:horizon_steps]
+
+
+class PathDriver:
+    """Drives a path scenario: local replanning towards the next stop, lagging tracking, dwell at stops."""
+
+    def __init__(
+        self,
+        scenario: PathScenario,
+        planner_params: PlannerParams | None = None,
+        driver_params: DriverParams | None = None,
+        seed: int = 0,
+        laps: int = 1,
+        dt_s: float = 1.0,
+        horizon_steps: int = 5,
+        vehicle: VehicleParams | None = None,
+    ) -> None:
+        if laps < 1:
+            raise ValueError(f"laps must be >= 1, got {laps}")
+        if not dt_s > 0.0 or horizon_steps < 1:
+            raise ValueError(f"need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
+        self.scenario = scenario
+        self.planner_params = planner_params if planner_params is not None else load_planner_params()
+        self.params = driver_params if driver_params is not None else load_driver_params()
+        self.vehicle = vehicle if vehicle is not None else load_powertrain_params().vehicle
+        self.dt_s, self.horizon_steps = dt_s, horizon_steps
+        pp = self.planner_params
+        geometry = path_geometry(
+            scenario.x_m, scenario.y_m, noise_m=pp.path_noise_m, min_segment_m=pp.min_segment_m
+        )
+        if laps > 1 and not geometry.closed:
+            raise ValueError(f"{scenario.name}: laps={laps} needs a closed path (this one is open)")
+        self.geometry = geometry
+        self.laps = laps
+        v_max = None if scenario.v_max_mps is None else geometry.per_point(scenario.v_max_mps, "v_max_mps")
+        stops_local, dwell_local = stops_from_dwell(geometry, scenario.stop_s)
+        self.planner = LocalPlanner(geometry, pp, v_max_mps=v_max, stops_s_m=stops_local)
+        # The last lap ends with a stop at the start line (a closed loop has no end of its own).
+        self.final_planner = (
+            LocalPlanner(geometry, pp, v_max_mps=v_max, stops_s_m=np.append(stops_local, geometry.length_m))
+            if geometry.closed
+            else self.planner
+        )
+        length = geometry.length_m
+        self.route_length_m = length * laps
+        offsets = length * np.arange(laps)
+        stops = (stops_local[None, :] + offsets[:, None]).ravel()
+        dwell = np.tile(dwell_local, laps)
+        keep = stops >= self.params.stop_tolerance_m  # the vehicle starts at rest on a stop at the start
+        self.stops_m = np.append(stops[keep], self.route_length_m)
+        self.dwell_s = np.append(dwell[keep], 0.0)
+        self.course = self._course(scenario, seed)
+
+    def _course(self, scenario: PathScenario, seed: int) -> Course:
+        g = self.geometry
+        rolling = (
+            np.full(g.n_points, self.vehicle.rolling_resistance)
+            if scenario.rolling_resistance is None
+            else scenario.rolling_resistance[g.input_index]
+        )
+        grade = scenario.grade_rad[g.input_index]
+        s, kappa = g.s_m, g.curvature_1pm
+        if g.closed:  # close the loop: the value at the end of the lap is point 0's
+            s, kappa = np.append(s, g.length_m), np.append(kappa, kappa[0])
+            rolling, grade = np.append(rolling, rolling[0]), np.append(grade, grade[0])
+        offsets = g.length_m * np.arange(self.laps)
+        s_route = (s[None, :] + offsets[:, None]).ravel()
+        keep = np.concatenate(([True], np.diff(s_route) > 0.0))
+        grade, rolling, kappa = (np.tile(values, self.laps)[keep] for values in (grade, rolling, kappa))
+        return build_course(s_route[keep], grade, rolling, kappa, self.params, np.random.default_rng(seed))
+
+    def initial_state(self) -> DriveState:
+        return self._with_road(DriveState(), 0.0, 0.0, 0.0)
+
+    def _with_road(self, state: DriveState, s0_m: float, s1_m: float, v_mean_mps: float) -> DriveState:
+        c = self.course
+        kappa = c.mean_over(c.curvature_1pm, s0_m, s1_m)
+        return replace(
+            state,
+            grade_rad=c.mean_over(c.grade_rad, s0_m, s1_m),
+            rolling_resistance=c.mean_over(c.rolling_resistance, s0_m, s1_m),
+            curvature_1pm=kappa,
+            yaw_rate_radps=v_mean_mps * kappa,
+        )
+
+    def plan(self, state: DriveState) -> SpeedProfile:
+        """The local planner's profile from the state, towards the next stop (from rest during a dwell)."""
+        length = self.geometry.length_m
+        last_lap = state.s_m >= length * (self.laps - 1) - 1e-9
+        planner = self.final_planner if last_lap else self.planner
+        s_local = state.s_m - length * min(int(state.s_m // length), self.laps - 1)
+        clearance = None
+        if state.stop_index > 0 and self.stops_m[state.stop_index - 1] > state.s_m:
+            # stopped a little short of a stop already served: let the planner move on
+            clearance = self.stops_m[state.stop_index - 1] - state.s_m + self.planner_params.min_segment_m
+        if state.dwell_left_s > 0.0:
+            return planner.plan_from(s_local, 0.0, 0.0, stop_clearance_m=self.params.stop_tolerance_m)
+        return planner.plan_from(s_local, state.v_mps, state.a_mps2, stop_clearance_m=clearance)
+
+    def plan_speeds_mps(self, state: DriveState) -> FloatArray:
+        """The plan as a speed sequence at t + dt ... t + H_p dt (zeros for the rest of a dwell)."""
+        times = self.dt_s * np.arange(1, self.horizon_steps + 1)
+        if state.done:
+            return np.zeros(self.horizon_steps)
+        stop = float(self.stops_m[state.stop_index])
+        if state.dwell_left_s <= 0.0 and state.s_m > stop:
+            # overshot a stop it has not served yet: brake to it as the planner's deceleration allows
+            return np.asarray(
+                np.maximum(state.v_mps - self.planner_params.d_max_mps2 * times, 0.0), dtype=np.float64
+            )
+        profile = self.plan(state)
+        since_start = np.maximum(times - state.dwell_left_s, 0.0)
+        speeds = speed_at_times(profile, since_start)
+        if profile.ends_at_stop:  # a plan that could not brake in time still ends standing
+            speeds[since_start >= profile.t_s[-1]] = 0.0
+        return speeds
+
+    def step(self, state: DriveState, plan_speeds_mps: ArrayLike) -> DriveState:
+        """Advance one step, tracking the plan's first speed; dwell and stop logic included."""
+        plan = _check_plan(plan_speeds_mps, self.horizon_steps)
+        dt, p = self.dt_s, self.params
+        if state.done:
+            return replace(self._with_road(state, state.s_m, state.s_m, 0.0), t_s=state.t_s + dt, a_mps2=0.0)
+        if state.dwell_left_s > 0.0:
+            left = state.dwell_left_s - dt
+            served = left <= 1e-9
+            held = replace(
+                state,
+                t_s=state.t_s + dt,
+                v_mps=0.0,
+                a_mps2=0.0,
+                integral_mps2=0.0,
+                dwell_left_s=max(left, 0.0),
+                stop_index=state.stop_index + 1 if served else state.stop_index,
+            )
+            return self._with_road(held, state.s_m, state.s_m, 0.0)
+        a_limit = traction_limit_mps2(state.v_mps, dt, self.course, state.s_m, self.vehicle)
+        result = track_speed(
+            state.v_mps,
+            state.s_m,
+            state.integral_mps2,
+            float(plan[0]),
+            dt,
+            a_limit,
+            self.course,
+            p,
+            self.vehicle.g_mps2,
+        )
+        v_end, s_end = result.v_end_mps, result.s_end_m
+        stop = float(self.stops_m[state.stop_index])
+        index, dwell, done = state.stop_index, 0.0, False
+        if s_end >= stop - p.stop_tolerance_m and v_end <= p.stop_speed_mps:
+            v_end = 0.0  # arrived: brakes on
+            s_end = state.s_m + 0.5 * state.v_mps * dt
+            dwell = float(self.dwell_s[index])
+            done = index == self.stops_m.size - 1
+            if dwell <= 0.0 and not done:
+                index += 1
+        moved = DriveState(
+            t_s=state.t_s + dt,
+            s_m=s_end,
+            v_mps=v_end,
+            a_mps2=(v_end - state.v_mps) / dt,
+            integral_mps2=0.0 if v_end == 0.0 else result.integral_mps2,
+            dwell_left_s=dwell,
+            stop_index=index,
+            done=done,
+        )
+        return self._with_road(moved, state.s_m, s_end, 0.5 * (state.v_mps + v_end))
+
+    def max_steps(self) -> int:
+        """Generous bound on the steps a drive may take (a stuck vehicle raises instead of looping)."""
+        slow = 0.25 * min(self.planner_params.v_max_mps, self.params.obstacle_speed_min_mps or 1.0)
+        return (
+            int(math.ceil((self.route_length_m / max(slow, 0.1) + float(self.dwell_s.sum())) / self.dt_s))
+            + 100
+        )
+
+
+class TraceDriver:
+    """Drives a speed trace: the intention is the trace's upcoming speeds (capped at v_max), tracked with lag."""
+
+    def __init__(
+        self,
+        scenario: TraceScenario,
+        planner_params: PlannerParams | None = None,
+        driver_params: DriverParams | None = None,
+        seed: int = 0,
+        dt_s: float = 1.0,
+        horizon_steps: int = 5,
+        vehicle: VehicleParams | None = None,
+    ) -> None:
+        if not dt_s > 0.0 or horizon_steps < 1:
+            raise ValueError(f"need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
+        self.scenario = scenario
+        self.planner_params = planner_params if planner_params is not None else load_planner_params()
+        # a recorded trace already holds the driver's reactions: no extra obstacles
+        params = driver_params if driver_params is not None else load_driver_params()
+        self.params = replace(params, obstacle_rate_per_km=0.0)
+        self.vehicle = vehicle if vehicle is not None else load_powertrain_params().vehicle
+        self.dt_s, self.horizon_steps = dt_s, horizon_steps
+        t0 = float(scenario.time_s[0])
+        self.n_steps = int(math.floor(scenario.duration_s / dt_s + 1e-9))
+        grid = t0 + dt_s * np.arange(self.n_steps + horizon_steps + 1)
+        intention = np.interp(grid, scenario.time_s, scenario.speed_mps)
+        self.intention_mps = np.minimum(intention, self.planner_params.v_max_mps)
+        self.intention_mps[self.n_steps :] = self.intention_mps[self.n_steps]
+        self.grade_at_step_rad = np.interp(grid[:-1] + 0.5 * dt_s, scenario.time_s, scenario.grade_rad)
+        length = float(np.sum(self.intention_mps) * dt_s) * 1.2 + 100.0
+        s_points = np.array([0.0, length])
+        zeros = np.zeros(2)
+        rolling = np.full(2, self.vehicle.rolling_resistance)
+        self.course = build_course(s_points, zeros, rolling, zeros, self.params, np.random.default_rng(seed))
+
+    def initial_state(self) -> DriveState:
+        v0 = float(self.intention_mps[0])
+        return DriveState(
+            v_mps=v0, rolling_resistance=float(self.course.rolling_resistance[0]), done=self.n_steps == 0
+        )
+
+    def plan_speeds_mps(self, state: DriveState) -> FloatArray:
+        """The trace's speeds at t + dt ... t + H_p dt (held at the last sample past the end)."""
+        k = self._step_index(state)
+        return np.asarray(self.intention_mps[k + 1 : k + 1 + self.horizon_steps], dtype=np.float64)
+
+    def _step_index(self, state: DriveState) -> int:
+        return min(int(round((state.t_s - float(self.scenario.time_s[0])) / self.dt_s)), self.n_steps)
+
+    def step(self, state: DriveState, plan_speeds_mps: ArrayLike) -> DriveState:
+        plan = _check_plan(plan_speeds_mps, self.horizon_steps)
+        dt = self.dt_s
+        k = self._step_index(state)
+        grade = float(self.grade_at_step_rad[k])
+        course = self.course
+        a_limit = traction_limit_mps2(state.v_mps, dt, course, state.s_m, self.vehicle, grade_rad=grade)
+        result = track_speed(
+            state.v_mps,
+            state.s_m,
+            state.integral_mps2,
+            float(plan[0]),
+            dt,
+            a_limit,
+            course,
+            self.params,
+            self.vehicle.g_mps2,
+            grade_rad=grade,
+        )
+        v_end = result.v_end_mps
+        s0, s1 = state.s_m, result.s_end_m
+        kappa = 0.0
+        return DriveState(
+            t_s=state.t_s + dt,
+            s_m=s1,
+            v_mps=v_end,
+            a_mps2=(v_end - state.v_mps) / dt,
+            integral_mps2=result.integral_mps2,
+            done=k + 1 >= self.n_steps,
+            grade_rad=grade,
+            rolling_resistance=course.mean_over(course.rolling_resistance, s0, s1),
+            curvature_1pm=kappa,
+            yaw_rate_radps=0.0,
+        )
+
+    def max_steps(self) -> int:
+        return self.n_steps + 1
+
+
+def drive_scenario(
+    scenario: Scenario,
+    dt_s: float = 1.0,
+    horizon_steps: int = 5,
+    seed: int = 0,
+    laps: int = 1,
+    planner_params: PlannerParams | None = None,
+    driver_params: DriverParams | None = None,
+    vehicle: VehicleParams | None = None,
+) -> Drive:
+    """Drive ``scenario`` to its end (``laps`` laps of a closed path, the end of an open path or trace)."""
+    driver: PathDriver | TraceDriver
+    if isinstance(scenario, PathScenario):
+        driver = PathDriver(scenario, planner_params, driver_params, seed, laps, dt_s, horizon_steps, vehicle)
+    else:
+        driver = TraceDriver(scenario, planner_params, driver_params, seed, dt_s, horizon_steps, vehicle)
+    state = driver.initial_state()
+    t0 = state.t_s
+    states: list[DriveState] = [state]
+    plans: list[FloatArray] = []
+    limit = driver.max_steps()
+    while not state.done:
+        if len(plans) >= limit:
+            raise ValueError(f"{scenario.name}: the vehicle did not reach the end within {limit} steps")
+        plan = driver.plan_speeds_mps(state)
+        plans.append(plan)
+        state = driver.step(state, plan)
+        states.append(state)
+    after = states[1:]
+    return Drive(
+        name=scenario.name,
+        source=scenario.source,
+        dt_s=dt_s,
+        t_s=t0 + dt_s * np.arange(len(states), dtype=np.float64),
+        v_mps=np.array([s.v_mps for s in states]),
+        s_m=np.array([s.s_m for s in states]),
+        grade_rad=np.array([s.grade_rad for s in after]),
+        rolling_resistance=np.array([s.rolling_resistance for s in after]),
+        yaw_rate_radps=np.array([s.yaw_rate_radps for s in after]),
+        curvature_1pm=np.array([s.curvature_1pm for s in after]),
+        plan_mps=np.array(plans).reshape(len(plans), horizon_steps),
+    )

@@ -1,0 +1,245 @@
+"""How the vehicle actually moves: a speed-tracking motion controller on uneven terrain.
+
+The plan says what the autonomy stack wants; the vehicle does something close to it.
+The motion controller tracks the planned speed with a first-order lag, feed-forward of
+the planned acceleration, integral action and acceleration limits (its own and the
+vehicle's traction limit); the terrain adds what the controller does not model: a
+rolling resistance that varies along the path, the slope, position-correlated tracking
+noise and random obstacles the vehicle slows down for (not known to the planner). All
+random parts are drawn once, from one seed, as functions of the distance travelled, so
+one step is a pure function of (state, plan) and every run of a seed is identical.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import lfilter
+
+from tracked_ems.config import load_params
+from tracked_ems.model.params import VehicleParams
+from tracked_ems.model.vehicle import max_acceleration_mps2
+
+FloatArray = NDArray[np.float64]
+
+COURSE_SPACING_M = 1.0  # resolution of the precomputed terrain along the route
+
+
+@dataclass(frozen=True)
+class DriverParams:
+    """Motion controller and disturbances (``config/driver.yaml``, section ``driver``)."""
+
+    substeps: int = 5
+    tracking_time_constant_s: float = 1.2
+    feedforward_gain: float = 0.6
+    integral_gain_per_s2: float = 0.15
+    integral_limit_mps2: float = 0.6
+    accel_max_mps2: float = 1.5
+    decel_max_mps2: float = 2.5
+    disturbance_gain: float = 1.0
+    terrain_resistance_variation: float = 0.2
+    terrain_correlation_m: float = 40.0
+    accel_noise_mps2: float = 0.08
+    accel_noise_correlation_m: float = 15.0
+    obstacle_rate_per_km: float = 1.0
+    obstacle_speed_min_mps: float = 1.0
+    obstacle_speed_max_mps: float = 4.0
+    obstacle_length_min_m: float = 10.0
+    obstacle_length_max_m: float = 40.0
+    obstacle_decel_mps2: float = 1.2
+    stop_tolerance_m: float = 1.5
+    stop_speed_mps: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.substeps < 1:
+            raise ValueError(f"driver.substeps must be >= 1, got {self.substeps}")
+        positive = (
+            "tracking_time_constant_s",
+            "accel_max_mps2",
+            "decel_max_mps2",
+            "terrain_correlation_m",
+            "accel_noise_correlation_m",
+            "obstacle_decel_mps2",
+            "stop_tolerance_m",
+            "stop_speed_mps",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"driver.{name} must be > 0, got {getattr(self, name)}")
+        non_negative = (
+            "feedforward_gain",
+            "integral_gain_per_s2",
+            "integral_limit_mps2",
+            "disturbance_gain",
+            "terrain_resistance_variation",
+            "accel_noise_mps2",
+            "obstacle_rate_per_km",
+        )
+        for name in non_negative:
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"driver.{name} must be >= 0, got {getattr(self, name)}")
+        if not 0.0 <= self.obstacle_speed_min_mps <= self.obstacle_speed_max_mps:
+            raise ValueError("driver: need 0 <= obstacle_speed_min_mps <= obstacle_speed_max_mps")
+        if not 0.0 < self.obstacle_length_min_m <= self.obstacle_length_max_m:
+            raise ValueError("driver: need 0 < obstacle_length_min_m <= obstacle_length_max_m")
+
+
+def load_driver_params(path: Path | None = None) -> DriverParams:
+    """Driver parameters from ``config/driver.yaml`` (or ``path``)."""
+    return load_params(DriverParams, "driver", section="driver", path=path)
+
+
+def _smooth_noise(rng: np.random.Generator, n: int, correlation_m: float) -> FloatArray:
+    """Unit-variance AR(1) noise on the course grid with the given correlation length."""
+    phi = math.exp(-COURSE_SPACING_M / correlation_m)
+    white = rng.standard_normal(n)
+    white[1:] *= math.sqrt(1.0 - phi * phi)
+    return np.asarray(lfilter([1.0], [1.0, -phi], white), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Course:
+    """The route on a 1 m grid: what the plant sees (grade, rolling, curvature) and the disturbances."""
+
+    length_m: float
+    grade_rad: FloatArray
+    rolling_resistance: FloatArray  # actual coefficient (terrain variation included)
+    rolling_nominal: FloatArray  # what the scenario / vehicle says: the controller's model
+    curvature_1pm: FloatArray
+    accel_noise_mps2: FloatArray
+    speed_cap_mps: FloatArray  # obstacle slow zones and the approach to them; inf elsewhere
+
+    def index(self, s_m: float) -> int:
+        return min(max(int(s_m / COURSE_SPACING_M + 0.5), 0), self.grade_rad.size - 1)
+
+    def mean_over(self, field: FloatArray, s0_m: float, s1_m: float) -> float:
+        """Mean of ``field`` over [s0, s1] (Simpson on the ends and the midpoint)."""
+        i0, im, i1 = self.index(s0_m), self.index(0.5 * (s0_m + s1_m)), self.index(s1_m)
+        return float((field[i0] + 4.0 * field[im] + field[i1]) / 6.0)
+
+
+def build_course(
+    s_points_m: FloatArray,
+    grade_points_rad: FloatArray,
+    rolling_points: FloatArray,
+    curvature_points_1pm: FloatArray,
+    params: DriverParams,
+    rng: np.random.Generator,
+) -> Course:
+    """Interpolate per-point route data onto the grid and draw the terrain, noise and obstacles."""
+    length = float(s_points_m[-1])
+    grid = np.arange(0.0, length + COURSE_SPACING_M, COURSE_SPACING_M)
+    n = grid.size
+    rolling_nominal = np.interp(grid, s_points_m, rolling_points)
+    terrain = 1.0 + params.terrain_resistance_variation * _smooth_noise(rng, n, params.terrain_correlation_m)
+    rolling = rolling_nominal * np.clip(terrain, 0.3, 3.0)
+    noise = params.accel_noise_mps2 * _smooth_noise(rng, n, params.accel_noise_correlation_m)
+    cap = np.full(n, np.inf)
+    n_obstacles = int(rng.poisson(params.obstacle_rate_per_km * length / 1000.0))
+    for _ in range(n_obstacles):
+        start = float(rng.uniform(0.05, 0.95) * length)
+        zone = float(rng.uniform(params.obstacle_length_min_m, params.obstacle_length_max_m))
+        v_cap = float(rng.uniform(params.obstacle_speed_min_mps, params.obstacle_speed_max_mps))
+        approach = np.sqrt(v_cap**2 + 2.0 * params.obstacle_decel_mps2 * np.maximum(start - grid, 0.0))
+        this = np.where(grid <= start + zone, approach, np.inf)
+        cap = np.minimum(cap, this)
+    return Course(
+        length_m=length,
+        grade_rad=np.interp(grid, s_points_m, grade_points_rad),
+        rolling_resistance=rolling,
+        rolling_nominal=rolling_nominal,
+        curvature_1pm=np.interp(grid, s_points_m, curvature_points_1pm),
+        accel_noise_mps2=noise,
+        speed_cap_mps=cap,
+    )
+
+
+@dataclass(frozen=True)
+class DriveState:
+    """The vehicle's motion at a step boundary, the controller's memory and the last step's road."""
+
+    t_s: float = 0.0
+    s_m: float = 0.0  # distance along the route (laps unwrapped)
+    v_mps: float = 0.0
+    a_mps2: float = 0.0  # mean acceleration over the last step
+    integral_mps2: float = 0.0  # integral term of the speed controller
+    dwell_left_s: float = 0.0  # time still to wait at the current stop
+    stop_index: int = 0  # the next stop to reach (index into the driver's stop list)
+    done: bool = False  # the last stop (end of the route) is reached
+    # over the last step [t - dt, t): what the plant sees
+    grade_rad: float = 0.0
+    rolling_resistance: float = 0.0
+    curvature_1pm: float = 0.0
+    yaw_rate_radps: float = 0.0
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    v_end_mps: float
+    s_end_m: float
+    integral_mps2: float
+
+
+def track_speed(
+    v0_mps: float,
+    s0_m: float,
+    integral_mps2: float,
+    v_ref_end_mps: float,
+    dt_s: float,
+    a_traction_max_mps2: float,
+    course: Course,
+    params: DriverParams,
+    g_mps2: float,
+    grade_rad: float | None = None,
+) -> TrackResult:
+    """One sample step of the motion controller; the reference ramps from v0 to ``v_ref_end_mps``.
+
+    ``grade_rad`` replaces the course's grade (a speed trace gives its grade by time).
+    """
+    n = params.substeps
+    h = dt_s / n
+    a_ref = (v_ref_end_mps - v0_mps) / dt_s
+    v, s, integral = v0_mps, s0_m, integral_mps2
+    a_hi = min(params.accel_max_mps2, a_traction_max_mps2)
+    tau, ki, lim = params.tracking_time_constant_s, params.integral_gain_per_s2, params.integral_limit_mps2
+    ff, gain = params.feedforward_gain, params.disturbance_gain
+    for j in range(1, n + 1):
+        i = course.index(s)
+        ref = min(v0_mps + a_ref * h * j, float(course.speed_cap_mps[i]))
+        if ref <= params.stop_speed_mps and v <= params.stop_speed_mps and a_ref <= 0.0:
+            v, integral = 0.0, 0.0  # holding on the brakes: no creeping, no wind-up
+            continue
+        err = ref - v
+        integral = min(max(integral + ki * err * h, -lim), lim)
+        a_cmd = min(max(ff * a_ref + err / tau + integral, -params.decel_max_mps2), a_hi)
+        # what the controller's feed-forward does not know: terrain patches and the slope
+        extra_rolling = float(course.rolling_resistance[i] - course.rolling_nominal[i])
+        grade = float(course.grade_rad[i]) if grade_rad is None else grade_rad
+        disturbance = -g_mps2 * gain * (extra_rolling + math.sin(grade))
+        a = min(a_cmd + disturbance + float(course.accel_noise_mps2[i]), a_traction_max_mps2)
+        v_new = max(v + a * h, 0.0)
+        s += 0.5 * (v + v_new) * h
+        v = v_new
+    return TrackResult(v, s0_m + 0.5 * (v0_mps + v) * dt_s, integral)
+
+
+def traction_limit_mps2(
+    v_mps: float,
+    dt_s: float,
+    course: Course,
+    s_m: float,
+    vehicle: VehicleParams,
+    grade_rad: float | None = None,
+) -> float:
+    """The vehicle's largest net acceleration over a step at the traction motors' force and power limits."""
+    i = course.index(s_m)
+    kappa = float(course.curvature_1pm[i])
+    grade = float(course.grade_rad[i]) if grade_rad is None else grade_rad
+    rolling = float(course.rolling_resistance[i])
+    return max_acceleration_mps2(
+        v_mps, dt_s, grade, kappa * v_mps, rolling, vehicle.motor_power_max_w, vehicle
+    )
