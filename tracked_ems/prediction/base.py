@@ -64,13 +64,13 @@ class Predictor(ABC):
         return self.params.horizon_steps
 
     def fit(self, windows: Windows, validation: Windows | None = None) -> None:  # noqa: B027
-        """Learn the parameters from training windows, early-stopping on ``validation`` (no-op if parameter-free)."""
+        """Learn from training windows, early-stopping on ``validation`` (no-op if parameter-free)."""
 
     def predict(self, history_mps: ArrayLike, plan_mps: ArrayLike | None = None) -> FloatArray:
         """Forecast (H_p,) from a history (any length >= 1, oldest first) and the plan (H_p,)."""
         history = pad_history_mps(history_mps, self.history_steps)[None, :]
         plan = None if plan_mps is None else np.asarray(plan_mps, dtype=np.float64).reshape(1, -1)
-        return self.predict_batch(history, plan)[0]
+        return np.asarray(self.predict_batch(history, plan)[0], dtype=np.float64)
 
     def predict_batch(self, history_mps: ArrayLike, plan_mps: ArrayLike | None = None) -> FloatArray:
         """Forecasts (N, H_p) from histories (N, H_h) and plans (N, H_p)."""

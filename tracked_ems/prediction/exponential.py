@@ -13,7 +13,7 @@ FloatArray = NDArray[np.float64]
 def exponential_forecast_mps(
     v_now_mps: FloatArray, a_now_mps2: FloatArray, theta: float, dt_s: float, horizon_steps: int
 ) -> FloatArray:
-    """Index model (paper Table II, theta = 0.05): a(k+i) = a(k)*(1-theta)^i, v(k+i) = v(k+i-1) + a(k+i)*dt."""
+    """Index model (Table II, theta = 0.05): a(k+i) = a(k)(1-theta)^i, v(k+i) = v(k+i-1) + a(k+i) dt."""
     decay = (1.0 - theta) ** np.arange(1, horizon_steps + 1)
     return v_now_mps[:, None] + dt_s * a_now_mps2[:, None] * np.cumsum(decay)[None, :]
 

@@ -33,7 +33,9 @@ class MarkovPredictor(Predictor):
         smoothing: float = 0.5,
     ) -> None:
         super().__init__(params)
-        if not (speed_bin_mps > 0 and accel_bin_mps2 > 0 and accel_limit_mps2 > accel_bin_mps2 and smoothing > 0):
+        if not (
+            speed_bin_mps > 0 and accel_bin_mps2 > 0 and accel_limit_mps2 > accel_bin_mps2 and smoothing > 0
+        ):
             raise ValueError("markov: bin sizes, accel limit and smoothing must be positive")
         n_v = int(np.ceil(params.v_max_mps / speed_bin_mps))
         self.v_edges_mps = np.linspace(0.0, n_v * speed_bin_mps, n_v + 1)
@@ -51,7 +53,9 @@ class MarkovPredictor(Predictor):
 
     def _speed_bin(self, v_mps: FloatArray) -> IntArray:
         n_v = self.counts.shape[0]
-        return np.clip(np.searchsorted(self.v_edges_mps, v_mps, side="right") - 1, 0, n_v - 1).astype(np.int64)
+        return np.clip(np.searchsorted(self.v_edges_mps, v_mps, side="right") - 1, 0, n_v - 1).astype(
+            np.int64
+        )
 
     def _accel_bin(self, a_mps2: FloatArray) -> IntArray:
         return np.searchsorted(self.a_edges_mps2, a_mps2, side="right").astype(np.int64)
@@ -76,7 +80,7 @@ class MarkovPredictor(Predictor):
         self._build_table()
 
     def transition_probabilities(self) -> FloatArray:
-        """P(next accel bin | speed bin, accel bin), (n_v, n_a, n_a); rows smoothed towards the accel-bin marginal."""
+        """P(next accel bin | speed bin, accel bin), (n_v, n_a, n_a), smoothed to the accel-bin marginal."""
         pooled = self.counts.sum(axis=0) + self.smoothing * np.eye(self.counts.shape[1])
         prior = pooled / pooled.sum(axis=1, keepdims=True)
         smoothed = self.counts + self.smoothing * prior[None, :, :]
@@ -89,9 +93,13 @@ class MarkovPredictor(Predictor):
         prob = self.transition_probabilities().reshape(n_v * n_a, n_a)
         v_centers = 0.5 * (self.v_edges_mps[:-1] + self.v_edges_mps[1:])
         v_next = np.repeat(v_centers, n_a)[:, None] + dt * self.a_centers_mps2[None, :]
-        next_state = self._speed_bin(v_next.reshape(-1)).reshape(n_v * n_a, n_a) * n_a + np.arange(n_a)[None, :]
+        next_state = (
+            self._speed_bin(v_next.reshape(-1)).reshape(n_v * n_a, n_a) * n_a + np.arange(n_a)[None, :]
+        )
         transition = np.zeros((n_v * n_a, n_v * n_a))
-        np.add.at(transition, (np.repeat(np.arange(n_v * n_a), n_a), next_state.reshape(-1)), prob.reshape(-1))
+        np.add.at(
+            transition, (np.repeat(np.arange(n_v * n_a), n_a), next_state.reshape(-1)), prob.reshape(-1)
+        )
         expected_a = prob @ self.a_centers_mps2
         dist = np.eye(n_v * n_a)
         table = np.zeros((n_v * n_a, self.horizon_steps))
@@ -104,7 +112,7 @@ class MarkovPredictor(Predictor):
         v_now = history_mps[:, -1]
         a_now = (v_now - history_mps[:, -2]) / self.params.dt_s if history_mps.shape[1] >= 2 else 0.0 * v_now
         state = self._speed_bin(v_now) * self.counts.shape[1] + self._accel_bin(a_now)
-        return v_now[:, None] + self._delta_table_mps[state]
+        return np.asarray(v_now[:, None] + self._delta_table_mps[state], dtype=np.float64)
 
     def save(self, path: Path) -> None:
         """Write the bins and transition counts (compressed .npz)."""

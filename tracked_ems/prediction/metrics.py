@@ -14,7 +14,9 @@ MPS_TO_KMH = 3.6
 
 def _check_shapes(predicted_mps: FloatArray, actual_mps: FloatArray) -> None:
     if predicted_mps.shape != actual_mps.shape or predicted_mps.ndim != 2:
-        raise ValueError(f"predicted {predicted_mps.shape} and actual {actual_mps.shape} must be equal (N, H_p)")
+        raise ValueError(
+            f"predicted {predicted_mps.shape} and actual {actual_mps.shape} must be equal (N, H_p)"
+        )
     if predicted_mps.shape[0] == 0:
         raise ValueError("no windows to score")
 
@@ -60,7 +62,9 @@ class Score:
 def score(predicted_mps: FloatArray, actual_mps: FloatArray) -> Score:
     """Eq. (19) RMSE and per-step RMSE of ``predicted_mps`` against ``actual_mps``."""
     per_step = rmse_per_step_mps(predicted_mps, actual_mps)
-    return Score(rmse_mps(predicted_mps, actual_mps), tuple(float(v) for v in per_step), int(actual_mps.shape[0]))
+    return Score(
+        rmse_mps(predicted_mps, actual_mps), tuple(float(v) for v in per_step), int(actual_mps.shape[0])
+    )
 
 
 def score_by_group(
@@ -69,5 +73,6 @@ def score_by_group(
     """One score per group label (e.g. per test path), in first-seen order."""
     labels = np.asarray(group)
     return {
-        name: score(predicted_mps[labels == name], actual_mps[labels == name]) for name in dict.fromkeys(group)
+        name: score(predicted_mps[labels == name], actual_mps[labels == name])
+        for name in dict.fromkeys(group)
     }

@@ -67,8 +67,8 @@ class MlpPredictor(Predictor):
         return np.asarray(np.tanh(x @ self.w1 + self.b1) @ self.w2 + self.b2, dtype=np.float64)
 
     def fit(self, windows: Windows, validation: Windows | None = None) -> None:
-        """L-BFGS on the mean squared error of the scaled speed changes (+ L2); keeps the best validation iterate."""
-        self.delta_scale_mps = float(max(np.std(windows.target_mps - windows.history_mps[:, -1:]), 1e-3))
+        """L-BFGS on the MSE of the scaled speed changes (+ L2); keeps the best validation iterate."""
+        self.delta_scale_mps = max(float(np.std(windows.target_mps - windows.history_mps[:, -1:])), 1e-3)
         x = self._features(windows.history_mps)
         y = (windows.target_mps - windows.history_mps[:, -1:]) / self.delta_scale_mps
         rng = np.random.default_rng(self.seed)
@@ -97,7 +97,11 @@ class MlpPredictor(Predictor):
             if validation is None:
                 return
             self.w1, self.b1, self.w2, self.b2 = self._unpack(np.array(theta))
-            rmse = float(np.sqrt(np.mean((self._predict_batch(validation.history_mps, None) - validation.target_mps) ** 2)))
+            rmse = float(
+                np.sqrt(
+                    np.mean((self._predict_batch(validation.history_mps, None) - validation.target_mps) ** 2)
+                )
+            )
             if not best or rmse < best[0][0]:
                 best[:] = [(rmse, np.array(theta))]
 
@@ -143,7 +147,9 @@ class MlpPredictor(Predictor):
             raise ValueError(f"{path}: mlp weights not found") from None
         for key in ("history_steps", "horizon_steps", "dt_s"):
             if data[key] != getattr(params, key):
-                raise ValueError(f"{path}: trained with {key}={data[key]}, params have {getattr(params, key)}")
+                raise ValueError(
+                    f"{path}: trained with {key}={data[key]}, params have {getattr(params, key)}"
+                )
         model = cls(params, hidden_units=int(data["hidden_units"]))
         model.speed_scale_mps = float(data["speed_scale_mps"])
         model.delta_scale_mps = float(data["delta_scale_mps"])

@@ -46,9 +46,12 @@ def new_predictor(name: str, params: PredictorParams) -> Predictor:
     raise ValueError(f"unknown predictor {name!r}, expected one of {', '.join(PREDICTOR_NAMES)}")
 
 
-def load_predictor(name: str, params: PredictorParams | None = None, directory: Path | None = None) -> Predictor:
+def load_predictor(
+    name: str, params: PredictorParams | None = None, directory: Path | None = None
+) -> Predictor:
     """Predictor ``name`` ready to predict: trained ones load their files from ``directory``
-    (default: ``params.weights_dir``, else the shipped weights). ``params`` default: config/velocity_predictor.yaml.
+    (default: ``params.weights_dir``, else the shipped weights).
+    ``params`` default: config/velocity_predictor.yaml.
     """
     p = params if params is not None else load_predictor_params()
     if name not in TRAINED:

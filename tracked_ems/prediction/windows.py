@@ -30,9 +30,13 @@ class Windows:
     def __post_init__(self) -> None:
         n = self.history_mps.shape[0]
         if self.history_mps.ndim != 2 or self.target_mps.ndim != 2 or self.target_mps.shape[0] != n:
-            raise ValueError(f"windows: inconsistent shapes {self.history_mps.shape}, {self.target_mps.shape}")
+            raise ValueError(
+                f"windows: inconsistent shapes {self.history_mps.shape}, {self.target_mps.shape}"
+            )
         if self.plan_mps is not None and self.plan_mps.shape != self.target_mps.shape:
-            raise ValueError(f"windows: plan shape {self.plan_mps.shape} != target shape {self.target_mps.shape}")
+            raise ValueError(
+                f"windows: plan shape {self.plan_mps.shape} != target shape {self.target_mps.shape}"
+            )
         if len(self.group) != n:
             raise ValueError(f"windows: {len(self.group)} group labels for {n} windows")
 
@@ -80,7 +84,7 @@ def concat_windows(parts: list[Windows]) -> Windows:
 def history_matrix_mps(v_mps: FloatArray, history_steps: int, n_windows: int) -> FloatArray:
     """Rows k = 0..n_windows-1: v[k-H_h+1 .. k], indices below 0 padded with v[0]."""
     index = np.arange(n_windows)[:, None] + np.arange(-history_steps + 1, 1)[None, :]
-    return v_mps[np.maximum(index, 0)]
+    return np.asarray(v_mps[np.maximum(index, 0)], dtype=np.float64)
 
 
 def windows_from_speeds(
@@ -125,4 +129,4 @@ def resample_trace_mps(time_s: FloatArray, speed_mps: FloatArray, dt_s: float) -
     """A speed trace linearly resampled at ``dt_s`` from its first time stamp."""
     n = int(np.floor((time_s[-1] - time_s[0]) / dt_s + 1e-9)) + 1
     grid = time_s[0] + dt_s * np.arange(n)
-    return np.interp(grid, time_s, speed_mps)
+    return np.asarray(np.interp(grid, time_s, speed_mps), dtype=np.float64)
