@@ -1,0 +1,159 @@
+"""Path geometry for the speed planner: arc length, heading and curvature from a noisy polyline.
+
+GPS-like paths (the track centre lines are ~5 m apart) give useless curvature from three-point
+formulas, so x(u), y(u) are fitted with a smoothing quintic spline (FITPACK, periodic for closed
+loops) whose residual matches the expected point noise; s, heading and kappa come from the spline
+evaluated at the kept input points, so per-point attributes (speed limits, stops) stay aligned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import splev, splprep
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+# Ends closer than this many median segment lengths make a path a closed loop (auto-detection).
+_CLOSE_FACTOR = 1.5
+# Quintic: curvature (2nd derivative) stays smooth between knots; cubic doubles the curvature error
+# on noisy circles at the same residual.
+_SPLINE_DEGREE = 5
+# Sub-samples per segment when integrating the spline's speed for arc length (Simpson's rule).
+_ARC_SUBSAMPLES = 4
+
+
+@dataclass(frozen=True)
+class PathGeometry:
+    """Arc length, smoothed position, heading and signed curvature per kept path point.
+
+    ``input_index[i]`` is the index in the caller's arrays of point ``i``: points closer than
+    ``min_segment_m`` to the previous kept point were merged into it (and, on a closed loop, a
+    last point repeating the first is dropped). ``length_m`` is the length of the whole path,
+    including the closing segment back to point 0 when ``closed``.
+    """
+
+    s_m: FloatArray
+    x_m: FloatArray
+    y_m: FloatArray
+    heading_rad: FloatArray
+    curvature_1pm: FloatArray
+    input_index: IntArray
+    n_input_points: int
+    closed: bool
+    length_m: float
+
+    @property
+    def n_points(self) -> int:
+        return int(self.s_m.size)
+
+    def per_point(self, values: ArrayLike, where: str = "values") -> FloatArray:
+        """Map an array given per input point onto the kept points (merged points: the minimum)."""
+        arr = np.asarray(values, dtype=np.float64)
+        if arr.shape != (self.n_input_points,):
+            raise ValueError(
+                f"{where}: expected one value per input path point ({self.n_input_points}), got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{where}: contains NaN/Inf")
+        return np.minimum.reduceat(arr, self.input_index)
+
+
+def _validated_xy(x_m: ArrayLike, y_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    x = np.asarray(x_m, dtype=np.float64)
+    y = np.asarray(y_m, dtype=np.float64)
+    if x.ndim != 1 or y.ndim != 1 or x.shape != y.shape:
+        raise ValueError(f"path: x_m and y_m must be 1-D arrays of equal length, got {x.shape} and {y.shape}")
+    bad = ~(np.isfinite(x) & np.isfinite(y))
+    if bad.any():
+        raise ValueError(f"path: NaN/Inf coordinate at point {int(np.argmax(bad))}")
+    return x, y
+
+
+def _kept_points(x: FloatArray, y: FloatArray, min_segment_m: float) -> IntArray:
+    """Indices of points at least ``min_segment_m`` from the previously kept one."""
+    keep = [0]
+    last_x, last_y = x[0], y[0]
+    # Vectorised first guess (most paths have no duplicates), exact sequential merge otherwise.
+    if np.all(np.hypot(np.diff(x), np.diff(y)) >= min_segment_m):
+        return np.arange(x.size, dtype=np.intp)
+    for i in range(1, x.size):
+        if np.hypot(x[i] - last_x, y[i] - last_y) >= min_segment_m:
+            keep.append(i)
+            last_x, last_y = x[i], y[i]
+    return np.asarray(keep, dtype=np.intp)
+
+
+def path_geometry(x_m: ArrayLike, y_m: ArrayLike, closed: bool | None = None, noise_m: float = 0.1,
+                  min_segment_m: float = 0.01) -> PathGeometry:
+    """Smoothed arc length, heading and curvature of a polyline.
+
+    ``closed=None`` detects a loop when the ends are within 1.5 median segment lengths. ``noise_m``
+    is the expected point noise (standard deviation); the spline's RMS residual is set to it, so
+    0 interpolates. Raises ValueError for NaN/Inf, fewer than 2 distinct points or bad settings.
+    """
+    if not (np.isfinite(noise_m) and noise_m >= 0.0):
+        raise ValueError(f"path_geometry: noise_m must be finite and >= 0, got {noise_m!r}")
+    if not (np.isfinite(min_segment_m) and min_segment_m > 0.0):
+        raise ValueError(f"path_geometry: min_segment_m must be > 0, got {min_segment_m!r}")
+    x_all, y_all = _validated_xy(x_m, y_m)
+    if x_all.size < 2:
+        raise ValueError(f"path: needs at least 2 points, got {x_all.size}")
+    index = _kept_points(x_all, y_all, min_segment_m)
+    if index.size < 2:
+        raise ValueError(f"path: needs at least 2 distinct points (all within {min_segment_m} m of the first)")
+    x, y = x_all[index], y_all[index]
+    seg = np.hypot(np.diff(x), np.diff(y))
+    gap = float(np.hypot(x[-1] - x[0], y[-1] - y[0]))
+    if closed is None:
+        closed = index.size >= 4 and gap <= _CLOSE_FACTOR * float(np.median(seg))
+    if closed:
+        if gap < min_segment_m:  # last point repeats the first
+            index, x, y = index[:-1], x[:-1], y[:-1]
+        if index.size < 3:
+            raise ValueError(f"path: a closed loop needs at least 3 distinct points, got {index.size}")
+        return _spline_geometry(x, y, index, x_all.size, True, noise_m)
+    return _spline_geometry(x, y, index, x_all.size, False, noise_m)
+
+
+def _spline_geometry(x: FloatArray, y: FloatArray, index: IntArray, n_input: int, closed: bool,
+                     noise_m: float) -> PathGeometry:
+    n = x.size
+    if closed:
+        xs, ys = np.append(x, x[0]), np.append(y, y[0])
+    else:
+        xs, ys = x, y
+    chord = np.hypot(np.diff(xs), np.diff(ys))
+    u = np.concatenate(([0.0], np.cumsum(chord)))
+    m = xs.size
+    degree = min(_SPLINE_DEGREE, m - 1) if not closed else min(_SPLINE_DEGREE, n - 1)
+    smoothing = m * noise_m**2
+    tck, _ = splprep([xs, ys], u=u, s=smoothing, k=degree, per=1 if closed else 0, quiet=1)
+    u_eval = u[:n] if closed else u
+    dx, dy = splev(u_eval, tck, der=1)
+    px, py = splev(u_eval, tck)
+    if degree >= 2:
+        ddx, ddy = splev(u_eval, tck, der=2)
+    else:
+        ddx, ddy = np.zeros(n), np.zeros(n)
+    speed = np.hypot(dx, dy)
+    if np.any(speed <= 0.0):
+        raise ValueError("path: the smoothed path has a cusp (zero tangent); lower noise_m or check the points")
+    curvature = (dx * ddy - dy * ddx) / speed**3
+    # Arc length of the spline: Simpson's rule on |r'(u)| over sub-samples of each chord interval.
+    fine = np.linspace(0.0, 1.0, 2 * _ARC_SUBSAMPLES + 1)
+    uu = (u[:-1, None] + np.diff(u)[:, None] * fine[None, :]).ravel()
+    fx, fy = splev(uu, tck, der=1)
+    g = np.hypot(fx, fy).reshape(-1, fine.size)
+    w = np.ones(fine.size)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    seg_len = (g @ w) * np.diff(u) / (3.0 * (fine.size - 1))
+    s_all = np.concatenate(([0.0], np.cumsum(seg_len)))
+    s = s_all[:n]
+    length = float(s_all[-1])
+    return PathGeometry(
+        s_m=s, x_m=np.asarray(px, dtype=np.float64), y_m=np.asarray(py, dtype=np.float64),
+        heading_rad=np.arctan2(dy, dx), curvature_1pm=np.asarray(curvature, dtype=np.float64),
+        input_index=index, n_input_points=n_input, closed=closed, length_m=length)
