@@ -4,3 +4,17 @@ ems:
   ros__parameters:
     rule:
       soc_gain_w: 600000.0   # power-following rule: W of extra genset power per unit SOC below target
+    dp_grid:
+      speed_points: 12       # engine speed grid over [engine_speed_min_rpm, engine_speed_max_rpm]
+      power_points: 41       # genset electric power levels over [0, genset_power_max_w]
+    mpc:
+      horizon_steps: 5       # paper: 5 s prediction and control horizon at 1 s
+      cost: terminal         # terminal (fuel + value of stored charge) | eq4 (paper's eq. 4)
+      soc_points: 21         # local SOC grid over what the horizon can reach
+      charge_value_g_per_soc: 0.0   # 0 = derive from the genset's incremental efficiency
+      soc_pull_g_per_soc2: 20000.0  # terminal: soft quadratic pull to soc_target
+      w_fuel: 1.0            # eq4: omega_1
+      w_soc_per_s: 2000.0    # eq4: omega_2 per second
+    global_dp:
+      soc_points: 81                      # over [soc_min, soc_max], plus the final-SOC node
+      terminal_penalty_g_per_soc: 200000.0  # |SOC_N - SOC_final| penalty, ~40x the fuel value of charge

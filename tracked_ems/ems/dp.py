@@ -1,0 +1,240 @@
+"""The one dynamic-programming engine behind global DP, MPC and ECMS (paper §III.B, eq. 7-17).
+
+State: battery SOC and engine speed. Control: next engine speed (a grid speed within the
+rate limit) and genset electric power (a grid level). Per transition: eq. (14) gives the
+battery power P_b = P_req - P_g, eq. (6) the next SOC, eq. (15) the generator and engine
+torques at the step's mean speed, eq. (16) the fuel. Infeasible transitions (envelopes,
+battery power) cost +inf; leaving the SOC window costs a steep linear penalty
+(``SOC_WINDOW_PENALTY_PER_SOC``) rather than +inf, and cost-to-go values are capped at
+``INFEASIBLE_COST``: with an interpolated cost-to-go, one +inf grid neighbour would otherwise
+poison every state next to it (the usual DPM boundary problem).
+
+Solved backward with the cost-to-go linearly interpolated over SOC (DPM style) and exact on
+the speed grid; this reaches the same optimum as the paper's forward recursion (eq. 7-9,
+17) on a grid but lets the SOC move by less than a grid cell per step, which a 1 s step
+needs (60 kW for 1 s moves SOC by ~6e-4). ``decide`` then picks the first control from the
+actual, off-grid state by one exact step plus the interpolated cost-to-go.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tracked_ems.config import load_params
+from tracked_ems.model.genset import RPM_TO_RADPS
+from tracked_ems.model.powertrain import Powertrain
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+INFEASIBLE_COST = 1e9  # cost-to-go of states with no feasible control; finite so interpolation stays sane
+SOC_WINDOW_PENALTY_PER_SOC = 1e6  # g per unit SOC beyond the EMS window (~100x the fuel value of charge)
+
+
+@dataclass(frozen=True)
+class DpGrid:
+    """Grid sizes: engine speed points over the speed range, genset power levels over [0, P_max]."""
+
+    speed_points: int = 12
+    power_points: int = 41
+
+    def __post_init__(self) -> None:
+        if self.speed_points < 2 or self.power_points < 2:
+            raise ValueError(f"DP grid needs >= 2 speed and power points, got {self}")
+
+
+def load_dp_grid() -> DpGrid:
+    """The default grid (``config/ems.yaml``, section ``dp_grid``)."""
+    return load_params(DpGrid, "ems", section="dp_grid")
+
+
+@dataclass(frozen=True)
+class StageCost:
+    """Eq. (4) per step: w_fuel * fuel_g + w_soc_per_s * (SOC - SOC_target)^2 * dt."""
+
+    w_fuel: float = 1.0
+    w_soc_per_s: float = 0.0
+    soc_target: float = 0.7
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """Genset transitions from one or more start speeds to reachable grid speeds, per power level."""
+
+    end_index: IntArray  # (starts, offsets) index into the speed grid, -1 where unreachable
+    fuel_g: FloatArray  # (starts, offsets, powers), +inf where infeasible
+    generator_torque_nm: FloatArray  # (starts, offsets, powers)
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The best first control from a state."""
+
+    end_speed_rpm: float
+    generator_torque_nm: float
+    p_gen_w: float
+    fuel_g: float
+    soc_next: float
+    cost: float
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """The optimal trajectory read forward from a cost-to-go (paper: the reverse search)."""
+
+    soc: FloatArray  # (N+1,)
+    engine_speed_rpm: FloatArray  # (N+1,) at step boundaries
+    generator_torque_nm: FloatArray  # (N,)
+    p_gen_w: FloatArray  # (N,)
+    fuel_g: FloatArray  # (N,)
+    feasible: bool
+
+
+@dataclass(frozen=True)
+class CostToGo:
+    soc_grid: FloatArray  # (n_soc,)
+    values: FloatArray  # (stages + 1, n_soc, n_speed)
+
+
+class DpEngine:
+    """Precomputes genset transitions on the speed x power grid; solves and decides on demand."""
+
+    def __init__(self, powertrain: Powertrain, grid: DpGrid, dt_s: float = 1.0) -> None:
+        if not dt_s > 0:
+            raise ValueError(f"DP step dt_s must be > 0, got {dt_s}")
+        lim = powertrain.params.limits
+        self.powertrain = powertrain
+        self.grid = grid
+        self.dt_s = dt_s
+        self.speed_grid_rpm = np.linspace(lim.engine_speed_min_rpm, lim.engine_speed_max_rpm, grid.speed_points)
+        self.power_grid_w = np.linspace(0.0, powertrain.genset.power_max_w, grid.power_points)
+        step_rpm = float(self.speed_grid_rpm[1] - self.speed_grid_rpm[0])
+        self.max_offset = int(np.floor(lim.engine_speed_rate_max_rpm_per_s * dt_s / step_rpm + 1e-9))
+        self.grid_transitions = self.transitions_from(self.speed_grid_rpm)
+
+    def transitions_from(self, start_rpm: FloatArray) -> Transitions:
+        """Eq. (15)-(16) for every start speed, reachable grid end speed and power level."""
+        gs = self.powertrain.genset
+        starts = np.atleast_1d(np.asarray(start_rpm, dtype=float))
+        rate_max = self.powertrain.params.limits.engine_speed_rate_max_rpm_per_s
+        nearest = np.rint((starts - self.speed_grid_rpm[0]) / (self.speed_grid_rpm[1] - self.speed_grid_rpm[0]))
+        offsets = np.arange(-self.max_offset - 1, self.max_offset + 2)
+        end_index = nearest.astype(np.int64)[:, None] + offsets[None, :]
+        in_grid = (end_index >= 0) & (end_index < self.speed_grid_rpm.size)
+        end_rpm = self.speed_grid_rpm[np.clip(end_index, 0, self.speed_grid_rpm.size - 1)]
+        reachable = in_grid & (np.abs(end_rpm - starts[:, None]) <= rate_max * self.dt_s + 1e-6)
+        mean_rpm = 0.5 * (starts[:, None] + end_rpm)
+        inertia_nm = RPM_TO_RADPS * gs.inertia_kgm2 * (end_rpm - starts[:, None]) / self.dt_s
+        torque = gs.generator_torque_for_power_nm(mean_rpm.ravel(), self.power_grid_w).reshape(
+            *mean_rpm.shape, self.power_grid_w.size)
+        engine_nm = torque + inertia_nm[..., None]
+        ok = (reachable[..., None]
+              & (torque <= gs.maps.generator_max_torque_nm(mean_rpm)[..., None] + 1e-9)
+              & (engine_nm <= gs.maps.engine_max_torque_nm(mean_rpm)[..., None] + 1e-9)
+              & (engine_nm >= -1e-9))
+        safe_torque = np.where(ok, torque, 0.0)
+        fuel = gs.fuel_rate_gps(np.broadcast_to(mean_rpm[..., None], torque.shape), np.where(ok, engine_nm, 0.0))
+        return Transitions(np.where(reachable, end_index, -1), np.where(ok, fuel * self.dt_s, np.inf), safe_torque)
+
+    def battery_step(self, soc: FloatArray, p_req_w: float) -> FloatArray:
+        """Eq. (14) + (6): next SOC for each SOC and power level, NaN where infeasible; shape (soc, powers).
+
+        Regenerated power the battery cannot take goes to the brakes; otherwise the battery
+        power must be within its charge and discharge limits.
+        """
+        pt = self.powertrain
+        bat = pt.battery
+        p_raw = p_req_w - self.power_grid_w
+        brake_room = max(0.0, -p_req_w)
+        p_batt = np.maximum(p_raw, -bat.params.p_charge_max_w)
+        ok = (p_raw >= -bat.params.p_charge_max_w - brake_room) & (p_batt <= bat.params.p_discharge_max_w)
+        s = np.asarray(soc, dtype=float)[:, None]
+        nxt = bat.soc_next(s, p_batt[None, :], self.dt_s)
+        return np.where(ok[None, :], nxt, np.nan)
+
+    def _interp_soc(self, values: FloatArray, soc_grid: FloatArray, soc: FloatArray) -> FloatArray:
+        """Cost-to-go at arbitrary SOCs for every speed: values (n_soc, n_speed) -> (*soc.shape, n_speed).
+
+        Linear inside the grid; beyond it, the boundary value (plus the window penalty where the
+        SOC leaves the EMS window); NaN SOC (infeasible battery power) -> +inf.
+        """
+        lim = self.powertrain.params.limits
+        x = np.clip(soc, soc_grid[0], soc_grid[-1])
+        idx = np.clip(np.searchsorted(soc_grid, x) - 1, 0, soc_grid.size - 2)
+        w = (x - soc_grid[idx]) / (soc_grid[idx + 1] - soc_grid[idx])
+        lo = values[idx]
+        out = lo + w[..., None] * (values[idx + 1] - lo)
+        violation = np.maximum(lim.soc_min - soc, 0.0) + np.maximum(soc - lim.soc_max, 0.0)
+        beyond = np.abs(soc - x)
+        slope = np.where(violation > 0, SOC_WINDOW_PENALTY_PER_SOC, 0.0)
+        out = out + (slope * np.maximum(violation, beyond))[..., None]
+        return np.where(np.isnan(soc)[..., None], np.inf, out)
+
+    def _stage_values(self, values_next: FloatArray, soc_grid: FloatArray, p_req_w: float,
+                      cost: StageCost) -> FloatArray:
+        """One backward step (eq. 9/17): V_k(SOC_i, n_a) = min over (n_b, P_u) of L + V_{k+1}."""
+        tr = self.grid_transitions
+        soc_next = self.battery_step(soc_grid, p_req_w)  # (n_soc, n_pow)
+        v_next = self._interp_soc(values_next, soc_grid, soc_next)  # (n_soc, n_pow, n_speed)
+        end = np.clip(tr.end_index, 0, None)  # (n_speed, n_off)
+        gathered = v_next[:, :, end]  # (n_soc, n_pow, n_speed, n_off)
+        q = cost.w_fuel * tr.fuel_g.transpose(2, 0, 1)[None] + gathered  # (n_soc, n_pow, n_speed, n_off)
+        best = np.minimum(q.min(axis=(1, 3)), INFEASIBLE_COST)
+        soc_cost = cost.w_soc_per_s * (soc_grid - cost.soc_target) ** 2 * self.dt_s
+        return np.asarray(best + soc_cost[:, None], dtype=np.float64)
+
+    def backward(self, p_req_w: FloatArray, soc_grid: FloatArray, terminal: FloatArray,
+                 cost: StageCost | None = None) -> CostToGo:
+        """Cost-to-go for stages 0..N given the demand of each stage and the terminal cost over SOC."""
+        stage_cost = cost if cost is not None else StageCost()
+        demand = np.asarray(p_req_w, dtype=float)
+        if demand.ndim != 1 or not np.all(np.isfinite(demand)):
+            raise ValueError("DP: demand must be a finite 1-D sequence of powers in W")
+        grid = np.asarray(soc_grid, dtype=float)
+        if grid.size < 2 or np.any(np.diff(grid) <= 0):
+            raise ValueError("DP: SOC grid must have >= 2 strictly increasing points")
+        values = np.empty((demand.size + 1, grid.size, self.speed_grid_rpm.size))
+        values[-1] = np.asarray(terminal, dtype=float).reshape(grid.size, -1)
+        for k in range(demand.size - 1, -1, -1):
+            values[k] = self._stage_values(values[k + 1], grid, float(demand[k]), stage_cost)
+        return CostToGo(grid, values)
+
+    def rollout(self, ctg: CostToGo, p_req_w: FloatArray, soc: float, speed_rpm: float,
+                cost: StageCost | None = None) -> Rollout:
+        """Apply ``decide`` stage after stage from the actual start state."""
+        n = len(ctg.values) - 1
+        socs, speeds = np.full(n + 1, np.nan), np.full(n + 1, np.nan)
+        torque, power, fuel = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+        socs[0], speeds[0] = soc, speed_rpm
+        for k in range(n):
+            choice = self.decide(ctg.values[k + 1], ctg.soc_grid, float(p_req_w[k]), socs[k], speeds[k], cost)
+            if choice is None:
+                return Rollout(socs, speeds, torque, power, fuel, False)
+            socs[k + 1], speeds[k + 1] = choice.soc_next, choice.end_speed_rpm
+            torque[k], power[k], fuel[k] = choice.generator_torque_nm, choice.p_gen_w, choice.fuel_g
+        return Rollout(socs, speeds, torque, power, fuel, True)
+
+    def decide(self, values_next: FloatArray, soc_grid: FloatArray, p_req_w: float, soc: float,
+               speed_rpm: float, cost: StageCost | None = None) -> Choice | None:
+        """Best first control from the actual state (SOC and engine speed off the grid); None if infeasible."""
+        stage_cost = cost if cost is not None else StageCost()
+        tr = self.transitions_from(np.array([speed_rpm]))
+        soc_next = self.battery_step(np.array([soc]), p_req_w)[0]  # (n_pow,)
+        v_next = self._interp_soc(values_next, soc_grid, soc_next)  # (n_pow, n_speed)
+        end = tr.end_index[0]
+        q = stage_cost.w_fuel * tr.fuel_g[0] + np.where(end[:, None] >= 0, v_next[:, np.clip(end, 0, None)].T, np.inf)
+        flat = int(np.argmin(q))
+        if not q.flat[flat] < INFEASIBLE_COST:
+            return None
+        d, u = np.unravel_index(flat, q.shape)
+        return Choice(
+            end_speed_rpm=float(self.speed_grid_rpm[end[d]]),
+            generator_torque_nm=float(tr.generator_torque_nm[0, d, u]),
+            p_gen_w=float(self.power_grid_w[u]),
+            fuel_g=float(tr.fuel_g[0, d, u]),
+            soc_next=float(soc_next[u]),
+            cost=float(q[d, u]),
+        )

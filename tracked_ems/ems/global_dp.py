@@ -1,0 +1,80 @@
+"""Global DP: the whole drive's demand known in advance, final SOC fixed (the lower bound).
+
+The backward pass runs once over the full demand sequence with a steep terminal penalty
+around the required final SOC (a node of the SOC grid, so the penalty's kink is exact);
+each step then picks its control from the actual state with the stored cost-to-go.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tracked_ems.config import load_params
+from tracked_ems.ems.dp import CostToGo, DpEngine, DpGrid, load_dp_grid
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
+from tracked_ems.model.genset import GensetSetpoint
+from tracked_ems.model.powertrain import Powertrain
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GlobalDpParams:
+    soc_points: int = 81  # over the EMS SOC window
+    terminal_penalty_g_per_soc: float = 200000.0  # |SOC_N - SOC_final| penalty, far above the fuel value
+
+    def __post_init__(self) -> None:
+        if self.soc_points < 3:
+            raise ValueError(f"global_dp.soc_points must be >= 3, got {self.soc_points}")
+        if self.terminal_penalty_g_per_soc <= 0:
+            raise ValueError("global_dp.terminal_penalty_g_per_soc must be > 0")
+
+
+def load_global_dp_params() -> GlobalDpParams:
+    return load_params(GlobalDpParams, "ems", section="global_dp")
+
+
+def soc_grid_with(soc_min: float, soc_max: float, points: int, node: float) -> FloatArray:
+    """Uniform SOC grid over the window with ``node`` inserted (duplicates merged)."""
+    grid = np.linspace(soc_min, soc_max, points)
+    grid = np.union1d(grid, [min(max(node, soc_min), soc_max)])
+    keep = np.concatenate([[True], np.diff(grid) > 1e-9])
+    return grid[keep]
+
+
+class GlobalDp:
+    """Strategy with perfect knowledge of the demand ``p_req_w`` (one value per step)."""
+
+    name = "global_dp"
+
+    def __init__(self, powertrain: Powertrain, p_req_w: FloatArray, soc_final: float, dt_s: float = 1.0,
+                 grid: DpGrid | None = None, params: GlobalDpParams | None = None) -> None:
+        self.params = params if params is not None else load_global_dp_params()
+        lim = powertrain.params.limits
+        if not lim.soc_min <= soc_final <= lim.soc_max:
+            raise ValueError(f"global DP: final SOC {soc_final} outside the window [{lim.soc_min}, {lim.soc_max}]")
+        self.engine = DpEngine(powertrain, grid if grid is not None else load_dp_grid(), dt_s)
+        self.p_req_w = np.asarray(p_req_w, dtype=float)
+        self.soc_final = soc_final
+        started = time.perf_counter()
+        soc_grid = soc_grid_with(lim.soc_min, lim.soc_max, self.params.soc_points, soc_final)
+        terminal = self.params.terminal_penalty_g_per_soc * np.abs(soc_grid - soc_final)
+        terminal = np.repeat(terminal[:, None], self.engine.speed_grid_rpm.size, axis=1)
+        self.cost_to_go: CostToGo = self.engine.backward(self.p_req_w, soc_grid, terminal)
+        self.solve_time_s = time.perf_counter() - started
+
+    def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:
+        k = min(int(round(inputs.t_s / dt_s)), self.p_req_w.size - 1)
+        ctg = self.cost_to_go
+        choice = self.engine.decide(ctg.values[k + 1], ctg.soc_grid, float(self.p_req_w[k]), inputs.soc,
+                                    inputs.engine_speed_rpm)
+        if choice is None:
+            gs = self.engine.powertrain.genset
+            setpoint = gs.setpoint_for_power(inputs.engine_speed_rpm, gs.power_max_w, dt_s)
+            return Decision(setpoint, Mode.BEST_EFFORT, gs.power_max_w, reason="no feasible DP control")
+        return Decision(GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm), Mode.MPC, choice.p_gen_w,
+                        cost_fuel_g=choice.fuel_g)

@@ -1,0 +1,130 @@
+"""Model predictive control on the DP engine (paper §III, Fig. 5).
+
+Every step: take the demand forecast over the horizon (from a velocity forecast via
+eq. 13, or the true future for the oracle), solve the DP over a local SOC grid around the
+current SOC, apply the first control. Costs:
+
+- ``terminal`` (default): fuel + a terminal value of stored charge,
+  V_H(SOC) = lambda (SOC_target - SOC) + pull (SOC - SOC_target)^2, with lambda the fuel
+  value of one unit of SOC (``charge_value_g_per_soc``) so the MPC stays charge-sustaining
+  without seeing the end of the drive;
+- ``eq4``: the paper's eq. (4), w_fuel fuel + w_soc (SOC - SOC_target)^2 per second, no terminal term.
+
+A forecast that is missing, short or not finite makes the step fall back to the rule;
+a demand the genset and battery cannot meet gives the best-effort setpoint (full genset power).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tracked_ems.config import load_params
+from tracked_ems.ems.dp import DpEngine, DpGrid, StageCost, load_dp_grid
+from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
+from tracked_ems.model.genset import GensetSetpoint
+from tracked_ems.model.powertrain import Powertrain
+
+FloatArray = NDArray[np.float64]
+
+COSTS = ("terminal", "eq4")
+
+
+@dataclass(frozen=True)
+class MpcParams:
+    horizon_steps: int = 5
+    cost: str = "terminal"
+    soc_points: int = 21  # local SOC grid over the range the horizon can reach
+    charge_value_g_per_soc: float = 0.0  # 0: derive from the genset's incremental efficiency
+    soc_pull_g_per_soc2: float = 20000.0  # terminal: soft quadratic pull to SOC_target
+    w_fuel: float = 1.0  # eq4: weight of fuel (g)
+    w_soc_per_s: float = 2000.0  # eq4: weight of (SOC - target)^2 per second
+
+    def __post_init__(self) -> None:
+        if self.horizon_steps < 1:
+            raise ValueError(f"mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
+        if self.cost not in COSTS:
+            raise ValueError(f"mpc.cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
+        if self.soc_points < 3:
+            raise ValueError(f"mpc.soc_points must be >= 3, got {self.soc_points}")
+        for name in ("charge_value_g_per_soc", "soc_pull_g_per_soc2", "w_fuel", "w_soc_per_s"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"mpc.{name} must be >= 0")
+
+
+def load_mpc_params() -> MpcParams:
+    return load_params(MpcParams, "ems", section="mpc")
+
+
+def charge_value_g_per_soc(powertrain: Powertrain) -> float:
+    """Fuel value of one unit of SOC: the energy it holds (Voc(target) C_b) at the genset's best
+    incremental fuel cost over idle, min over P of (fuel(P) - fuel(0)) / P on the operating line."""
+    line = powertrain.genset.operating_line
+    p = line.power_w[1:]
+    g_per_j = float(np.min((line.fuel_rate_gps[1:] - line.fuel_rate_gps[0]) / p))
+    soc_target = powertrain.params.limits.soc_target
+    return g_per_j * float(powertrain.battery.voc_v(soc_target)) * powertrain.battery.capacity_as
+
+
+def local_soc_grid(soc: float, reach: float, points: int, soc_min: float, soc_max: float) -> FloatArray:
+    """SOC grid of ``points`` over soc +- reach, shifted to lie inside the EMS window."""
+    width = min(2.0 * reach, soc_max - soc_min)
+    lo = min(max(soc - 0.5 * width, soc_min), soc_max - width)
+    return np.linspace(lo, lo + width, points)
+
+
+class Mpc:
+    """DP-based MPC; ``decide`` needs a demand forecast of ``horizon_steps`` values."""
+
+    def __init__(self, powertrain: Powertrain, params: MpcParams | None = None, grid: DpGrid | None = None,
+                 dt_s: float = 1.0, rule_params: RuleParams | None = None, name: str = "mpc") -> None:
+        self.powertrain = powertrain
+        self.params = params if params is not None else load_mpc_params()
+        self.engine = DpEngine(powertrain, grid if grid is not None else load_dp_grid(), dt_s)
+        self.rule = PowerFollowingRule(powertrain.genset, rule_params)
+        self.name = name
+        lim = powertrain.params.limits
+        bat = powertrain.battery
+        self.charge_value = self.params.charge_value_g_per_soc or charge_value_g_per_soc(powertrain)
+        max_power = max(bat.params.p_discharge_max_w, bat.params.p_charge_max_w)
+        soc_per_step = max_power * dt_s / (float(bat.voc_v(lim.soc_min)) * bat.capacity_as) * 1.1
+        self.reach = soc_per_step * self.params.horizon_steps
+        if self.params.cost == "terminal":
+            self.stage_cost = StageCost(1.0, 0.0, lim.soc_target)
+        else:
+            self.stage_cost = StageCost(self.params.w_fuel, self.params.w_soc_per_s, lim.soc_target)
+
+    def terminal_cost(self, soc_grid: FloatArray) -> FloatArray:
+        if self.params.cost == "eq4":
+            return np.zeros_like(soc_grid)
+        dev = soc_grid - self.powertrain.params.limits.soc_target
+        return -self.charge_value * dev + self.params.soc_pull_g_per_soc2 * dev**2
+
+    def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:
+        started = time.perf_counter()
+        forecast = np.asarray(inputs.p_req_forecast_w, dtype=float)
+        horizon = self.params.horizon_steps
+        if forecast.size < horizon or not np.all(np.isfinite(forecast[:horizon])):
+            fallback = self.rule.decide(inputs, dt_s)
+            reason = f"forecast unusable ({forecast.size} values, need {horizon} finite)"
+            return Decision(fallback.setpoint, Mode.FALLBACK_RULE, fallback.p_gen_target_w,
+                            time.perf_counter() - started, reason)
+        lim = self.powertrain.params.limits
+        grid = local_soc_grid(inputs.soc, self.reach, self.params.soc_points, lim.soc_min, lim.soc_max)
+        terminal = np.repeat(self.terminal_cost(grid)[:, None], self.engine.speed_grid_rpm.size, axis=1)
+        ctg = self.engine.backward(forecast[1:horizon], grid, terminal, self.stage_cost)
+        choice = self.engine.decide(ctg.values[0], grid, float(forecast[0]), inputs.soc, inputs.engine_speed_rpm,
+                                    self.stage_cost)
+        elapsed = time.perf_counter() - started
+        if choice is None:
+            gs = self.powertrain.genset
+            setpoint = gs.setpoint_for_power(inputs.engine_speed_rpm, gs.power_max_w, dt_s)
+            return Decision(setpoint, Mode.BEST_EFFORT, gs.power_max_w, elapsed,
+                            "demand beyond genset + battery limits: full genset power")
+        return Decision(GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm), Mode.MPC, choice.p_gen_w,
+                        elapsed, cost_fuel_g=choice.fuel_g, cost_soc=choice.cost - choice.fuel_g,
+                        soc_plan=np.array([inputs.soc, choice.soc_next]))
