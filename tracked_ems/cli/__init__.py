@@ -11,7 +11,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS = ("simulate", "model", "derive-maps")
+COMMANDS = ("simulate", "model", "derive-maps", "make-scenarios")
 
 
 def build_parser() -> argparse.ArgumentParser:
