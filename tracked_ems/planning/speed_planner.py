@@ -146,8 +146,11 @@ class _JerkLimiter:
     """
 
     def __init__(self, s_m: FloatArray, j_max_mps3: float, a0_mps2: float, ends_at_stop: bool,
-                 tau_before_s: float) -> None:
+                 tau_before_s: float, a_max_mps2: float, d_max_mps2: float) -> None:
         n = s_m.size
+        self.s = s_m
+        self.a_max = a_max_mps2
+        self.d_max = d_max_mps2
         self.tau_before = tau_before_s
         self.n = n
         self.j = j_max_mps3
@@ -185,6 +188,103 @@ class _JerkLimiter:
         """True when the acceleration must drop at point 0 faster than eq. (3) allows (no step can fix it)."""
         acc_before, acc_after, allowance, excess = self.violations(v_sq)
         return bool(acc_after[0] < acc_before[0] and excess[0] > _JERK_SLACK * max(float(allowance[0]), 1.0))
+
+    def _segment_times(self, v_sq: FloatArray) -> FloatArray:
+        v = np.sqrt(v_sq)
+        v_sum = v[:-1] + v[1:]
+        with np.errstate(divide="ignore"):
+            tau = np.where(v_sum > _V_REST_MPS, self.h / v_sum, np.inf)
+        tau[0] += self.tau_before
+        return np.asarray(tau, dtype=np.float64)
+
+    def backward(self, v_sq: FloatArray) -> FloatArray:
+        """Eq. (2) backward pass with eq. (3) at the end of each braking line.
+
+        Where a braking line (at -d_max) meets a point it must arrive at with a higher acceleration,
+        the greedy jerk-limited approach is built backwards from that point until the acceleration
+        reaches -d_max; the rest of the line is shifted to continue from there (braking earlier).
+        """
+        u = backward_pass_sq(v_sq, self.s, self.d_max)
+        acc = np.diff(u) / self.h
+        tau = self._segment_times(u)
+        n = self.n
+        acc_after = np.concatenate((acc, [0.0] if self.stop else [np.inf]))  # after point c
+        tau_after = np.concatenate((tau, [0.0]))
+        c = np.arange(1, n)
+        allowance = 0.5 * self.j * (tau[c - 1] + tau_after[c])
+        jump = acc_after[c] - acc[c - 1]
+        src = c[(acc[c - 1] < 0.0) & np.isfinite(jump) & (jump > allowance + _JERK_SLACK)]
+        if src.size == 0:
+            return u
+        ramp = np.full(n, np.inf)
+        line_key = np.full(n, np.inf)
+        k = src - 1
+        u_next = u[src]
+        a_next = np.minimum(acc_after[src], 0.0)
+        tau_next = tau_after[src]
+        while k.size:
+            v_next = np.sqrt(u_next)
+            h_k = self.h[k]
+            u_k = u[k]
+            extra = (k == 0) * self.tau_before
+            for _ in range(_JERK_ROUNDS):
+                tau_k = h_k / np.maximum(np.sqrt(u_k) + v_next, _V_REST_MPS) + extra
+                a_k = np.maximum(-self.d_max, a_next - 0.5 * self.j * (tau_k + tau_next))
+                u_k = np.maximum(u_next - h_k * a_k, 0.0)
+            merged = u_k >= u[k]
+            movable = ~merged & (k > 0)
+            np.minimum.at(ramp, k[movable], u_k[movable])
+            done_line = movable & (a_k <= -self.d_max)
+            np.minimum.at(line_key, k[done_line], u_k[done_line] + 2.0 * self.d_max * self.s[k[done_line]])
+            go = movable & ~done_line
+            k, u_next, a_next, tau_next = k[go] - 1, u_k[go], a_k[go], tau_k[go]
+        line = np.minimum.accumulate(line_key[::-1])[::-1] - 2.0 * self.d_max * self.s
+        return np.asarray(np.minimum(np.minimum(u, ramp), line), dtype=np.float64)
+
+    def forward(self, v_sq: FloatArray) -> FloatArray:
+        """Eq. (2) forward pass with eq. (3) at the start of each acceleration line.
+
+        From a point where the profile starts to accelerate, the greedy jerk-limited ramp (from the
+        acceleration before it, a0 at the start) is built until the acceleration reaches a_max; the
+        rest of the line is shifted to continue from there. Point 0 keeps the current speed.
+        """
+        u = forward_pass_sq(v_sq, self.s, self.a_max)
+        acc = np.diff(u) / self.h
+        tau = self._segment_times(u)
+        n = self.n
+        acc_before = np.concatenate(([self.a0], acc[:-1]))  # before point c = 0 .. n-2
+        tau_before = np.concatenate(([0.0], tau[:-1]))
+        c = np.arange(n - 1)
+        jump = acc[c] - acc_before
+        allowance = 0.5 * self.j * (tau_before + tau)
+        src = c[(acc > 0.0) & (jump > allowance + _JERK_SLACK)]
+        if src.size == 0:
+            return u
+        ramp = np.full(n, np.inf)
+        line_key = np.full(n, np.inf)
+        k = src
+        u_k = u[src]
+        a_prev = acc_before[src]
+        tau_prev = tau_before[src]
+        while k.size:
+            v_k = np.sqrt(u_k)
+            h_k = self.h[k]
+            u_next = u[k + 1]
+            extra = (k == 0) * self.tau_before
+            for _ in range(_JERK_ROUNDS):
+                tau_k = h_k / np.maximum(v_k + np.sqrt(u_next), _V_REST_MPS) + extra
+                a_k = np.minimum(self.a_max, a_prev + 0.5 * self.j * (tau_prev + tau_k))
+                u_next = np.maximum(u_k + h_k * a_k, 0.0)
+            merged = u_next >= u[k + 1]
+            movable = ~merged & ~self.fixed[k + 1]
+            np.minimum.at(ramp, k[movable] + 1, u_next[movable])
+            done_line = movable & (a_k >= self.a_max)
+            kl = k[done_line] + 1
+            np.minimum.at(line_key, kl, u_next[done_line] - 2.0 * self.a_max * self.s[kl])
+            go = movable & ~done_line & (k + 2 < n)
+            k, u_k, a_prev, tau_prev = k[go] + 1, u_next[go], a_k[go], tau_k[go]
+        line = np.minimum.accumulate(line_key) + 2.0 * self.a_max * self.s
+        return np.asarray(np.minimum(np.minimum(u, ramp), line), dtype=np.float64)
 
     def step(self, v_sq: FloatArray, v_sq_floor: FloatArray) -> FloatArray:
         """One eq. (3) step: the same array when no speed can be lowered to fix a violation."""
@@ -382,16 +482,20 @@ def plan_speed(s_m: ArrayLike, curvature_1pm: ArrayLike, params: PlannerParams, 
     floor = hardest_braking_sq(s, v0, a0, params.d_max_mps2, params.j_max_mps3 if use_jerk else None, tau_before)
     u = u_limit.copy()
     u[0] = v0**2
-    limiter = _JerkLimiter(s, params.j_max_mps3, a0, ends_at_stop, tau_before) if use_jerk else None
+    limiter = (_JerkLimiter(s, params.j_max_mps3, a0, ends_at_stop, tau_before, params.a_max_mps2,
+                            params.d_max_mps2) if use_jerk else None)
 
     converged = False
     iterations = 0
     for iterations in range(1, params.max_iterations + 1):
         previous = u
-        u = _accel_limited_sq(u, s, params, floor, v0)
         if limiter is None:
+            u = _accel_limited_sq(u, s, params, floor, v0)
             converged = True
             break
+        u = np.maximum(limiter.backward(u), floor)
+        u[0] = v0**2
+        u = limiter.forward(u)
         lowered = limiter.step(u, floor)
         if lowered is u:
             converged = True
