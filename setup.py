@@ -8,7 +8,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(include=["tracked_ems", "tracked_ems.*"]),
-    package_data={"tracked_ems": ["data/*"]},
+    package_data={"tracked_ems": ["data/*/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -11,10 +11,12 @@ ems:
       horizon_steps: 5       # paper: 5 s prediction and control horizon at 1 s
       cost: terminal         # terminal (fuel + value of stored charge) | eq4 (paper's eq. 4)
       soc_points: 21         # local SOC grid over what the horizon can reach
-      charge_value_g_per_soc: 0.0   # 0 = derive from the genset's incremental efficiency
-      soc_pull_g_per_soc2: 20000.0  # terminal: soft quadratic pull to soc_target
+      charge_value_g_per_soc: 0.0   # 0 = derive from the genset's best average efficiency
+      soc_pull_g_per_soc2: 200000.0  # terminal: soft quadratic pull to soc_target
       w_fuel: 1.0            # eq4: omega_1
       w_soc_per_s: 2000.0    # eq4: omega_2 per second
     global_dp:
-      soc_points: 81                      # over [soc_min, soc_max], plus the final-SOC node
+      soc_points: 81                      # second pass, over the band the optimal SOC uses (+ final-SOC node)
+      coarse_soc_points: 21               # first pass, over [soc_min, soc_max]
+      band_margin_soc: 0.01               # margin around the first pass's SOC band
       terminal_penalty_g_per_soc: 200000.0  # |SOC_N - SOC_final| penalty, ~40x the fuel value of charge

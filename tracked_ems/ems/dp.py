@@ -5,7 +5,7 @@ rate limit) and genset electric power (a grid level). Per transition: eq. (14) g
 battery power P_b = P_req - P_g, eq. (6) the next SOC, eq. (15) the generator and engine
 torques at the step's mean speed, eq. (16) the fuel. Infeasible transitions (envelopes,
 battery power) cost +inf; leaving the SOC window costs a steep linear penalty
-(``SOC_WINDOW_PENALTY_PER_SOC``) rather than +inf, and cost-to-go values are capped at
+(``SOC_WINDOW_PENALTY_PER_SOC``, also beyond the edges of a local SOC grid) rather than +inf, and cost-to-go values are capped at
 ``INFEASIBLE_COST``: with an interpolated cost-to-go, one +inf grid neighbour would otherwise
 poison every state next to it (the usual DPM boundary problem).
 
@@ -155,22 +155,19 @@ class DpEngine:
         nxt = bat.soc_next(s, p_batt[None, :], self.dt_s)
         return np.where(ok[None, :], nxt, np.nan)
 
-    def _interp_soc(self, values: FloatArray, soc_grid: FloatArray, soc: FloatArray) -> FloatArray:
+    @staticmethod
+    def _interp_soc(values: FloatArray, soc_grid: FloatArray, soc: FloatArray) -> FloatArray:
         """Cost-to-go at arbitrary SOCs for every speed: values (n_soc, n_speed) -> (*soc.shape, n_speed).
 
-        Linear inside the grid; beyond it, the boundary value (plus the window penalty where the
-        SOC leaves the EMS window); NaN SOC (infeasible battery power) -> +inf.
+        Linear inside the grid; beyond it (grids lie inside the EMS window, so this includes
+        leaving the window) the boundary value plus the steep window penalty; NaN SOC
+        (infeasible battery power) -> +inf.
         """
-        lim = self.powertrain.params.limits
         x = np.clip(soc, soc_grid[0], soc_grid[-1])
         idx = np.clip(np.searchsorted(soc_grid, x) - 1, 0, soc_grid.size - 2)
         w = (x - soc_grid[idx]) / (soc_grid[idx + 1] - soc_grid[idx])
         lo = values[idx]
-        out = lo + w[..., None] * (values[idx + 1] - lo)
-        violation = np.maximum(lim.soc_min - soc, 0.0) + np.maximum(soc - lim.soc_max, 0.0)
-        beyond = np.abs(soc - x)
-        slope = np.where(violation > 0, SOC_WINDOW_PENALTY_PER_SOC, 0.0)
-        out = out + (slope * np.maximum(violation, beyond))[..., None]
+        out = lo + w[..., None] * (values[idx + 1] - lo) + (SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))[..., None]
         return np.where(np.isnan(soc)[..., None], np.inf, out)
 
     def _stage_values(self, values_next: FloatArray, soc_grid: FloatArray, p_req_w: float,
@@ -221,7 +218,13 @@ class DpEngine:
                speed_rpm: float, cost: StageCost | None = None) -> Choice | None:
         """Best first control from the actual state (SOC and engine speed off the grid); None if infeasible."""
         stage_cost = cost if cost is not None else StageCost()
-        tr = self.transitions_from(np.array([speed_rpm]))
+        on_grid = int(np.argmin(np.abs(self.speed_grid_rpm - speed_rpm)))
+        if abs(self.speed_grid_rpm[on_grid] - speed_rpm) < 1e-6:
+            g = self.grid_transitions
+            tr = Transitions(g.end_index[on_grid:on_grid + 1], g.fuel_g[on_grid:on_grid + 1],
+                             g.generator_torque_nm[on_grid:on_grid + 1])
+        else:
+            tr = self.transitions_from(np.array([speed_rpm]))
         soc_next = self.battery_step(np.array([soc]), p_req_w)[0]  # (n_pow,)
         v_next = self._interp_soc(values_next, soc_grid, soc_next)  # (n_pow, n_speed)
         end = tr.end_index[0]

@@ -1,8 +1,10 @@
-"""ECMS with a constant equivalence factor: each step minimises fuel + s * lambda * (-dSOC).
+"""ECMS with a constant equivalence factor s (Paganelli style), the second baseline.
 
-lambda is the fuel value of one unit of SOC (``mpc.charge_value_g_per_soc``); the factor s
-is tuned per scenario for charge sustenance by the caller (see ``sim.evaluate``), and every
-report says so. The one-step minimisation runs on the DP engine with a linear cost-to-go.
+Each step it picks the genset power P on the fuel-optimal operating line minimising
+fuel(P) dt + s lambda (SOC - SOC_next(P)), with SOC_next from eq. (14) + (6) and lambda
+the fuel value of one unit of SOC; the speed then heads for the line's speed for P within
+the rate limit, as the rule does. s is tuned per scenario for charge sustenance by the
+caller (``sim.strategies.run_ecms``) and reported with the result.
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ import numpy as np
 
 from tracked_ems.ems.dp import DpEngine, DpGrid
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
-from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 
 
@@ -24,18 +25,19 @@ class Ecms:
             raise ValueError(f"ECMS equivalence factor must be > 0, got {equivalence_factor}")
         self.engine = DpEngine(powertrain, grid, dt_s)
         self.equivalence_factor = equivalence_factor
-        lim = powertrain.params.limits
-        self.soc_grid = np.array([lim.soc_min, lim.soc_max])
-        price = equivalence_factor * charge_value_g_per_soc
-        self.values = np.repeat((-price * (self.soc_grid - lim.soc_target))[:, None],
-                                self.engine.speed_grid_rpm.size, axis=1)
+        self.price_g_per_soc = equivalence_factor * charge_value_g_per_soc
+        self.fuel_g = powertrain.genset.operating_line.fuel_for_power_gps(self.engine.power_grid_w) * dt_s
 
     def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:
+        genset = self.engine.powertrain.genset
         p_req = float(inputs.p_req_forecast_w[0]) if inputs.p_req_forecast_w.size else 0.0
-        choice = self.engine.decide(self.values, self.soc_grid, p_req, inputs.soc, inputs.engine_speed_rpm)
-        if choice is None:
-            gs = self.engine.powertrain.genset
-            setpoint = gs.setpoint_for_power(inputs.engine_speed_rpm, gs.power_max_w, dt_s)
-            return Decision(setpoint, Mode.BEST_EFFORT, gs.power_max_w, reason="no feasible control")
-        return Decision(GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm), Mode.MPC, choice.p_gen_w,
-                        cost_fuel_g=choice.fuel_g)
+        soc_next = self.engine.battery_step(np.array([inputs.soc]), p_req)[0]
+        cost = self.fuel_g + self.price_g_per_soc * (inputs.soc - soc_next)
+        cost = np.where(np.isnan(cost), np.inf, cost)
+        best = int(np.argmin(cost))
+        if not np.isfinite(cost[best]):
+            setpoint = genset.setpoint_for_power(inputs.engine_speed_rpm, genset.power_max_w, dt_s)
+            return Decision(setpoint, Mode.BEST_EFFORT, genset.power_max_w, reason="no feasible power level")
+        target = float(self.engine.power_grid_w[best])
+        return Decision(genset.setpoint_for_power(inputs.engine_speed_rpm, target, dt_s), Mode.MPC, target,
+                        cost_fuel_g=float(self.fuel_g[best]))

@@ -1,8 +1,13 @@
 """Global DP: the whole drive's demand known in advance, final SOC fixed (the lower bound).
 
-The backward pass runs once over the full demand sequence with a steep terminal penalty
-around the required final SOC (a node of the SOC grid, so the penalty's kink is exact);
-each step then picks its control from the actual state with the stored cost-to-go.
+The backward pass runs over the full demand sequence with a steep terminal penalty around
+the required final SOC (a node of the SOC grid, so the penalty's kink is exact); each step
+then picks its control from the actual state with the stored cost-to-go.
+
+Two passes: a coarse SOC grid over the whole EMS window finds the band the optimal SOC
+trajectory uses; the second pass puts ``soc_points`` into that band (plus a margin, widened
+if the trajectory reaches its edge). On a long drive the band is a few percent of SOC, so
+this is ~10x finer than a uniform grid at the same cost.
 """
 
 from __future__ import annotations
@@ -24,12 +29,16 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class GlobalDpParams:
-    soc_points: int = 81  # over the EMS SOC window
+    soc_points: int = 81  # in the band of the second pass
+    coarse_soc_points: int = 21  # over the EMS window, first pass
+    band_margin_soc: float = 0.01  # added on each side of the first pass's SOC band
     terminal_penalty_g_per_soc: float = 200000.0  # |SOC_N - SOC_final| penalty, far above the fuel value
 
     def __post_init__(self) -> None:
-        if self.soc_points < 3:
-            raise ValueError(f"global_dp.soc_points must be >= 3, got {self.soc_points}")
+        if self.soc_points < 3 or self.coarse_soc_points < 3:
+            raise ValueError(f"global_dp: SOC grids need >= 3 points, got {self}")
+        if self.band_margin_soc <= 0:
+            raise ValueError("global_dp.band_margin_soc must be > 0")
         if self.terminal_penalty_g_per_soc <= 0:
             raise ValueError("global_dp.terminal_penalty_g_per_soc must be > 0")
 
@@ -61,11 +70,30 @@ class GlobalDp:
         self.p_req_w = np.asarray(p_req_w, dtype=float)
         self.soc_final = soc_final
         started = time.perf_counter()
-        soc_grid = soc_grid_with(lim.soc_min, lim.soc_max, self.params.soc_points, soc_final)
-        terminal = self.params.terminal_penalty_g_per_soc * np.abs(soc_grid - soc_final)
-        terminal = np.repeat(terminal[:, None], self.engine.speed_grid_rpm.size, axis=1)
-        self.cost_to_go: CostToGo = self.engine.backward(self.p_req_w, soc_grid, terminal)
+        soc0, speed0 = lim.soc_initial, lim.engine_speed_min_rpm
+        lo, hi = lim.soc_min, lim.soc_max
+        coarse = self._solve(lo, hi, self.params.coarse_soc_points)
+        path = self.engine.rollout(coarse, self.p_req_w, soc0, speed0)
+        margin = self.params.band_margin_soc
+        lo, hi = np.nanmin(path.soc) - margin, np.nanmax(path.soc) + margin
+        for _ in range(3):
+            lo, hi = max(lo, lim.soc_min), min(hi, lim.soc_max)
+            self.cost_to_go: CostToGo = self._solve(lo, hi, self.params.soc_points)
+            path = self.engine.rollout(self.cost_to_go, self.p_req_w, soc0, speed0)
+            cell = (hi - lo) / (self.params.soc_points - 1)
+            low_edge = lo > lim.soc_min and np.nanmin(path.soc) < lo + cell
+            high_edge = hi < lim.soc_max and np.nanmax(path.soc) > hi - cell
+            if not (low_edge or high_edge):
+                break
+            lo, hi = lo - margin if low_edge else lo, hi + margin if high_edge else hi
+        self.path = path
         self.solve_time_s = time.perf_counter() - started
+
+    def _solve(self, lo: float, hi: float, points: int) -> CostToGo:
+        soc_grid = soc_grid_with(lo, hi, points, self.soc_final)
+        terminal = self.params.terminal_penalty_g_per_soc * np.abs(soc_grid - self.soc_final)
+        terminal = np.repeat(terminal[:, None], self.engine.speed_grid_rpm.size, axis=1)
+        return self.engine.backward(self.p_req_w, soc_grid, terminal)
 
     def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:
         k = min(int(round(inputs.t_s / dt_s)), self.p_req_w.size - 1)

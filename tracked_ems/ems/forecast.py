@@ -1,0 +1,54 @@
+"""From a velocity forecast to the demand forecast the EMS optimises over (eq. 13 per step).
+
+The EMS does not see grade or ground resistance directly. It estimates, from the last
+step's measured bus demand, the combined resistance coefficient f + sin(theta) (both
+multiply m g in eq. 13) and the path curvature (yaw rate / speed), and holds them over
+the horizon. The live EMS node and the offline loop use the same functions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tracked_ems.model.params import VehicleParams
+from tracked_ems.model.vehicle import resistance_force_n, step_demand_w, steering_power_w
+
+FloatArray = NDArray[np.float64]
+
+MIN_SPEED_FOR_ESTIMATE_MPS = 0.5
+RESISTANCE_RANGE = (-0.3, 0.5)  # plausible f + sin(theta): steep descent .. deep mud on a climb
+
+
+@dataclass(frozen=True)
+class RoadEstimate:
+    resistance_coefficient: float  # f + sin(theta)
+    curvature_1pm: float = 0.0
+
+
+def estimate_road(p_req_w: float, v_start_mps: float, v_end_mps: float, dt_s: float, yaw_rate_radps: float,
+                  params: VehicleParams, previous: RoadEstimate) -> RoadEstimate:
+    """Invert eq. (13) over the last step for f + sin(theta); keep ``previous`` where it is not observable
+    (near standstill, at a motor limit)."""
+    v_mean = 0.5 * (v_start_mps + v_end_mps)
+    if not all(np.isfinite([p_req_w, v_start_mps, v_end_mps, yaw_rate_radps])) or v_mean < MIN_SPEED_FOR_ESTIMATE_MPS:
+        return previous
+    if p_req_w >= params.motor_power_max_w - 1.0 or p_req_w <= -params.motor_regen_power_max_w + 1.0:
+        return previous
+    eta = params.eta_motor * params.eta_transmission
+    p_wheel = p_req_w * eta if p_req_w >= 0 else p_req_w / eta
+    force = (p_wheel - float(steering_power_w(yaw_rate_radps, params))) / v_mean
+    drag = float(resistance_force_n(v_mean, 0.0, 0.0, params))
+    accel = (v_end_mps - v_start_mps) / dt_s
+    coefficient = (force - drag - params.mass_kg * accel) / (params.mass_kg * params.g_mps2)
+    lo, hi = RESISTANCE_RANGE
+    return RoadEstimate(min(max(coefficient, lo), hi), yaw_rate_radps / v_mean)
+
+
+def demand_forecast_w(v_now_mps: float, v_forecast_mps: ArrayLike, dt_s: float, road: RoadEstimate,
+                      params: VehicleParams) -> FloatArray:
+    """Eq. (13) for each forecast step [t_k, t_k+1): speeds v_now, v_1, ..., v_H -> H demands."""
+    v = np.concatenate([[v_now_mps], np.asarray(v_forecast_mps, dtype=float)])
+    return step_demand_w(v[:-1], v[1:], dt_s, 0.0, road.curvature_1pm, road.resistance_coefficient, params)

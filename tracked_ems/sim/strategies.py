@@ -1,0 +1,98 @@
+"""Build and run a strategy by name on a drive: what ``simulate`` and ``evaluate`` share."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from tracked_ems.ems.dp import load_dp_grid
+from tracked_ems.ems.ecms import Ecms
+from tracked_ems.ems.global_dp import GlobalDp
+from tracked_ems.ems.mpc import Mpc, MpcParams, charge_value_g_per_soc, load_mpc_params
+from tracked_ems.ems.rule import PowerFollowingRule
+from tracked_ems.model.powertrain import Powertrain
+from tracked_ems.prediction.registry import load_predictor
+from tracked_ems.sim.closed_loop import OracleDemand, PredictedDemand, RunResult, drive_demand_w, run_drive
+from tracked_ems.sim.drive import Drive
+
+STRATEGIES = ("rule", "mpc", "ecms", "global-dp")
+ORACLE = "oracle"
+ECMS_FACTOR_RANGE = (0.2, 3.0)
+ECMS_BISECTIONS = 12
+
+
+def run_rule(drive: Drive, powertrain: Powertrain) -> RunResult:
+    """Power following on this step's demand from the plan (the 'planned' forecast)."""
+    demand = PredictedDemand(drive, load_predictor("planned"), 1)
+    return run_drive(drive, PowerFollowingRule(powertrain.genset), demand, powertrain,
+                     charge_value_g_per_soc(powertrain))
+
+
+def run_mpc(drive: Drive, powertrain: Powertrain, predictor: str = "cnn_lstm", params: MpcParams | None = None,
+            ) -> RunResult:
+    """MPC with a predictor's forecast (plan beyond the predictor's horizon) or the oracle."""
+    mpc_params = params if params is not None else load_mpc_params()
+    horizon = mpc_params.horizon_steps
+    source = (OracleDemand(drive, powertrain, horizon) if predictor == ORACLE
+              else PredictedDemand(drive, load_predictor(predictor), horizon))
+    mpc = Mpc(powertrain, mpc_params, load_dp_grid(), drive.dt_s, name=f"mpc_{predictor}")
+    result = run_drive(drive, mpc, source, powertrain, mpc.charge_value)
+    result.extra.update({"predictor": predictor, "horizon_steps": horizon, "cost": mpc_params.cost})
+    return result
+
+
+def run_global_dp(drive: Drive, powertrain: Powertrain, soc_final: float | None = None) -> RunResult:
+    """Global DP on the drive's true demand, ending at ``soc_final`` (default: the initial SOC)."""
+    lim = powertrain.params.limits
+    target = lim.soc_initial if soc_final is None else soc_final
+    strategy = GlobalDp(powertrain, drive_demand_w(drive, powertrain), target, drive.dt_s, load_dp_grid())
+    result = run_drive(drive, strategy, OracleDemand(drive, powertrain, 1), powertrain,
+                       charge_value_g_per_soc(powertrain))
+    result.extra.update({"soc_final_target": target, "dp_solve_s": strategy.solve_time_s})
+    return result
+
+
+def run_ecms(drive: Drive, powertrain: Powertrain) -> RunResult:
+    """ECMS with the constant equivalence factor that makes this drive charge-sustaining (bisection)."""
+    value = charge_value_g_per_soc(powertrain)
+    demand = PredictedDemand(drive, load_predictor("planned"), 1)
+    grid = load_dp_grid()
+    soc0 = powertrain.params.limits.soc_initial
+
+    def run(factor: float) -> RunResult:
+        return run_drive(drive, Ecms(powertrain, factor, value, grid, drive.dt_s), demand, powertrain, value)
+
+    lo, hi = ECMS_FACTOR_RANGE
+    best, best_factor = None, lo
+    for _ in range(ECMS_BISECTIONS):
+        mid = float(np.sqrt(lo * hi))
+        result = run(mid)
+        if best is None or abs(result.soc_final - soc0) < abs(best.soc_final - soc0):
+            best, best_factor = result, mid
+        if result.soc_final < soc0:
+            lo = mid  # charge is too cheap: raise its price
+        else:
+            hi = mid
+    assert best is not None
+    best.extra.update({"equivalence_factor": best_factor, "equivalence_factor_tuned": "per scenario, for SOC_final = SOC_initial"})
+    return best
+
+
+def run_strategy(drive: Drive, name: str, powertrain: Powertrain, predictor: str = "cnn_lstm",
+                 horizon_steps: int | None = None, cost: str | None = None) -> RunResult:
+    """Dispatch on a strategy name of the command line (``STRATEGIES``)."""
+    if name == "rule":
+        return run_rule(drive, powertrain)
+    if name == "mpc":
+        params = load_mpc_params()
+        if horizon_steps is not None:
+            params = replace(params, horizon_steps=horizon_steps)
+        if cost is not None:
+            params = replace(params, cost=cost)
+        return run_mpc(drive, powertrain, predictor, params)
+    if name == "ecms":
+        return run_ecms(drive, powertrain)
+    if name == "global-dp":
+        return run_global_dp(drive, powertrain)
+    raise ValueError(f"unknown strategy {name!r}, expected one of {', '.join(STRATEGIES)}")
