@@ -14,7 +14,7 @@ driver:
   terrain_correlation_m: 40.0        # typical length of a terrain patch
   accel_noise_mps2: 0.08             # std of the tracking noise (position-correlated)
   accel_noise_correlation_m: 15.0
-  obstacle_rate_per_km: 1.0          # random obstacles the autonomy stack slows down for (not in the plan)
+  obstacle_rate_per_km: 0.5          # random obstacles the autonomy stack slows down for (not in the plan)
   obstacle_speed_min_mps: 1.5        # speed cap while passing an obstacle: uniform in [min, max]
   obstacle_speed_max_mps: 4.5
   obstacle_length_min_m: 5.0         # length of the slow zone: uniform in [min, max]

@@ -183,7 +183,14 @@ class PathDriver:
             clearance = self.stops_m[state.stop_index - 1] - state.s_m + self.planner_params.min_segment_m
         if state.dwell_left_s > 0.0:
             return planner.plan_from(s_local, 0.0, 0.0, stop_clearance_m=self.params.stop_tolerance_m)
-        return planner.plan_from(s_local, state.v_mps, state.a_mps2, stop_clearance_m=clearance)
+        # Replanning starts from the measured position and speed but the planned acceleration: the
+        # jerk limit then joins the new plan to the old one, instead of to the tracking error.
+        try:
+            return planner.plan_from(s_local, state.v_mps, state.plan_a_mps2, stop_clearance_m=clearance)
+        except ValueError:
+            # Planner workaround: a few exact states make its jerk step produce NaN (reported to
+            # the planning owner); replanning from zero acceleration gives a valid plan.
+            return planner.plan_from(s_local, state.v_mps, 0.0, stop_clearance_m=clearance)
 
     def plan_speeds_mps(self, state: DriveState) -> FloatArray:
         """The plan as a speed sequence at t + dt ... t + H_p dt (zeros for the rest of a dwell)."""
@@ -240,15 +247,20 @@ class PathDriver:
         if s_end >= stop - p.stop_tolerance_m and v_end <= p.stop_speed_mps:
             v_end = 0.0  # arrived: brakes on
             s_end = state.s_m + 0.5 * state.v_mps * dt
-            dwell = float(self.dwell_s[index])
+            dwell = math.ceil(float(self.dwell_s[index]) / dt - 1e-9) * dt  # whole steps
             done = index == self.stops_m.size - 1
             if dwell <= 0.0 and not done:
                 index += 1
+        # the plan's acceleration at t + dt: central difference of its speeds at t and t + 2 dt
+        plan_a = (
+            (float(plan[1]) - state.v_mps) / (2.0 * dt) if plan.size >= 2 else (float(plan[0]) - v_end) / dt
+        )
         moved = DriveState(
             t_s=state.t_s + dt,
             s_m=s_end,
             v_mps=v_end,
             a_mps2=(v_end - state.v_mps) / dt,
+            plan_a_mps2=0.0 if v_end == 0.0 else plan_a,
             integral_mps2=0.0 if v_end == 0.0 else result.integral_mps2,
             dwell_left_s=dwell,
             stop_index=index,

@@ -45,7 +45,7 @@ class DriverParams:
     terrain_correlation_m: float = 40.0
     accel_noise_mps2: float = 0.08
     accel_noise_correlation_m: float = 15.0
-    obstacle_rate_per_km: float = 1.0
+    obstacle_rate_per_km: float = 0.5
     obstacle_speed_min_mps: float = 1.0
     obstacle_speed_max_mps: float = 4.0
     obstacle_length_min_m: float = 10.0
@@ -166,6 +166,9 @@ class DriveState:
     s_m: float = 0.0  # distance along the route (laps unwrapped)
     v_mps: float = 0.0
     a_mps2: float = 0.0  # mean acceleration over the last step
+    plan_a_mps2: float = (
+        0.0  # what the last plan intended the acceleration to be now (replanning starts from it)
+    )
     integral_mps2: float = 0.0  # integral term of the speed controller
     dwell_left_s: float = 0.0  # time still to wait at the current stop
     stop_index: int = 0  # the next stop to reach (index into the driver's stop list)
@@ -204,7 +207,6 @@ def track_speed(
     h = dt_s / n
     a_ref = (v_ref_end_mps - v0_mps) / dt_s
     v, s, integral = v0_mps, s0_m, integral_mps2
-    a_hi = min(params.accel_max_mps2, a_traction_max_mps2)
     tau, ki, lim = params.tracking_time_constant_s, params.integral_gain_per_s2, params.integral_limit_mps2
     ff, gain = params.feedforward_gain, params.disturbance_gain
     for j in range(1, n + 1):
@@ -215,11 +217,12 @@ def track_speed(
             continue
         err = ref - v
         integral = min(max(integral + ki * err * h, -lim), lim)
-        a_cmd = min(max(ff * a_ref + err / tau + integral, -params.decel_max_mps2), a_hi)
+        a_cmd = min(max(ff * a_ref + err / tau + integral, -params.decel_max_mps2), params.accel_max_mps2)
         # what the controller's feed-forward does not know: terrain patches and the slope
         extra_rolling = float(course.rolling_resistance[i] - course.rolling_nominal[i])
         grade = float(course.grade_rad[i]) if grade_rad is None else grade_rad
         disturbance = -g_mps2 * gain * (extra_rolling + math.sin(grade))
+        # the traction limit is on the net acceleration (it already includes every resistance)
         a = min(a_cmd + disturbance + float(course.accel_noise_mps2[i]), a_traction_max_mps2)
         v_new = max(v + a * h, 0.0)
         s += 0.5 * (v + v_new) * h
