@@ -29,10 +29,10 @@ from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.resample import speed_at_times
 from tracked_ems.planning.speed_planner import SpeedProfile
 from tracked_ems.sim.driver import (
-    Course,
     DriverParams,
     DriveState,
-    build_course,
+    Terrain,
+    build_terrain,
     load_driver_params,
     track_speed,
     traction_limit_mps2,
@@ -137,9 +137,9 @@ class PathDriver:
         keep = stops >= self.params.stop_tolerance_m  # the vehicle starts at rest on a stop at the start
         self.stops_m = np.append(stops[keep], self.route_length_m)
         self.dwell_s = np.append(dwell[keep], 0.0)
-        self.course = self._course(scenario, seed)
+        self.terrain = self._terrain(scenario, seed)
 
-    def _course(self, scenario: PathScenario, seed: int) -> Course:
+    def _terrain(self, scenario: PathScenario, seed: int) -> Terrain:
         g = self.geometry
         rolling = (
             np.full(g.n_points, self.vehicle.rolling_resistance)
@@ -155,13 +155,13 @@ class PathDriver:
         s_route = (s[None, :] + offsets[:, None]).ravel()
         keep = np.concatenate(([True], np.diff(s_route) > 0.0))
         grade, rolling, kappa = (np.tile(values, self.laps)[keep] for values in (grade, rolling, kappa))
-        return build_course(s_route[keep], grade, rolling, kappa, self.params, np.random.default_rng(seed))
+        return build_terrain(s_route[keep], grade, rolling, kappa, self.params, np.random.default_rng(seed))
 
     def initial_state(self) -> DriveState:
         return self._with_road(DriveState(), 0.0, 0.0, 0.0)
 
     def _with_road(self, state: DriveState, s0_m: float, s1_m: float, v_mean_mps: float) -> DriveState:
-        c = self.course
+        c = self.terrain
         kappa = c.mean_over(c.curvature_1pm, s0_m, s1_m)
         return replace(
             state,
@@ -229,7 +229,7 @@ class PathDriver:
                 stop_index=state.stop_index + 1 if served else state.stop_index,
             )
             return self._with_road(held, state.s_m, state.s_m, 0.0)
-        a_limit = traction_limit_mps2(state.v_mps, dt, self.course, state.s_m, self.vehicle)
+        a_limit = traction_limit_mps2(state.v_mps, dt, self.terrain, state.s_m, self.vehicle)
         result = track_speed(
             state.v_mps,
             state.s_m,
@@ -237,7 +237,7 @@ class PathDriver:
             float(plan[0]),
             dt,
             a_limit,
-            self.course,
+            self.terrain,
             p,
             self.vehicle.g_mps2,
         )
@@ -310,12 +310,14 @@ class TraceDriver:
         s_points = np.array([0.0, length])
         zeros = np.zeros(2)
         rolling = np.full(2, self.vehicle.rolling_resistance)
-        self.course = build_course(s_points, zeros, rolling, zeros, self.params, np.random.default_rng(seed))
+        self.terrain = build_terrain(
+            s_points, zeros, rolling, zeros, self.params, np.random.default_rng(seed)
+        )
 
     def initial_state(self) -> DriveState:
         v0 = float(self.intention_mps[0])
         return DriveState(
-            v_mps=v0, rolling_resistance=float(self.course.rolling_resistance[0]), done=self.n_steps == 0
+            v_mps=v0, rolling_resistance=float(self.terrain.rolling_resistance[0]), done=self.n_steps == 0
         )
 
     def plan_speeds_mps(self, state: DriveState) -> FloatArray:
@@ -331,8 +333,8 @@ class TraceDriver:
         dt = self.dt_s
         k = self._step_index(state)
         grade = float(self.grade_at_step_rad[k])
-        course = self.course
-        a_limit = traction_limit_mps2(state.v_mps, dt, course, state.s_m, self.vehicle, grade_rad=grade)
+        terrain = self.terrain
+        a_limit = traction_limit_mps2(state.v_mps, dt, terrain, state.s_m, self.vehicle, grade_rad=grade)
         result = track_speed(
             state.v_mps,
             state.s_m,
@@ -340,7 +342,7 @@ class TraceDriver:
             float(plan[0]),
             dt,
             a_limit,
-            course,
+            terrain,
             self.params,
             self.vehicle.g_mps2,
             grade_rad=grade,
@@ -356,7 +358,7 @@ class TraceDriver:
             integral_mps2=result.integral_mps2,
             done=k + 1 >= self.n_steps,
             grade_rad=grade,
-            rolling_resistance=course.mean_over(course.rolling_resistance, s0, s1),
+            rolling_resistance=terrain.mean_over(terrain.rolling_resistance, s0, s1),
             curvature_1pm=kappa,
             yaw_rate_radps=0.0,
         )

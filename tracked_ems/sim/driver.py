@@ -26,7 +26,7 @@ from tracked_ems.model.vehicle import max_acceleration_mps2
 
 FloatArray = NDArray[np.float64]
 
-COURSE_SPACING_M = 1.0  # resolution of the precomputed terrain along the route
+TERRAIN_SPACING_M = 1.0  # resolution of the precomputed terrain along the route
 
 
 @dataclass(frozen=True)
@@ -94,15 +94,15 @@ def load_driver_params(path: Path | None = None) -> DriverParams:
 
 
 def _smooth_noise(rng: np.random.Generator, n: int, correlation_m: float) -> FloatArray:
-    """Unit-variance AR(1) noise on the course grid with the given correlation length."""
-    phi = math.exp(-COURSE_SPACING_M / correlation_m)
+    """Unit-variance AR(1) noise on the terrain grid with the given correlation length."""
+    phi = math.exp(-TERRAIN_SPACING_M / correlation_m)
     white = rng.standard_normal(n)
     white[1:] *= math.sqrt(1.0 - phi * phi)
     return np.asarray(lfilter([1.0], [1.0, -phi], white), dtype=np.float64)
 
 
 @dataclass(frozen=True)
-class Course:
+class Terrain:
     """The route on a 1 m grid: what the plant sees (grade, rolling, curvature) and the disturbances."""
 
     length_m: float
@@ -114,7 +114,7 @@ class Course:
     speed_cap_mps: FloatArray  # obstacle slow zones and the approach to them; inf elsewhere
 
     def index(self, s_m: float) -> int:
-        return min(max(int(s_m / COURSE_SPACING_M + 0.5), 0), self.grade_rad.size - 1)
+        return min(max(int(s_m / TERRAIN_SPACING_M + 0.5), 0), self.grade_rad.size - 1)
 
     def mean_over(self, field: FloatArray, s0_m: float, s1_m: float) -> float:
         """Mean of ``field`` over [s0, s1] (Simpson on the ends and the midpoint)."""
@@ -122,17 +122,17 @@ class Course:
         return float((field[i0] + 4.0 * field[im] + field[i1]) / 6.0)
 
 
-def build_course(
+def build_terrain(
     s_points_m: FloatArray,
     grade_points_rad: FloatArray,
     rolling_points: FloatArray,
     curvature_points_1pm: FloatArray,
     params: DriverParams,
     rng: np.random.Generator,
-) -> Course:
+) -> Terrain:
     """Interpolate per-point route data onto the grid and draw the terrain, noise and obstacles."""
     length = float(s_points_m[-1])
-    grid = np.arange(0.0, length + COURSE_SPACING_M, COURSE_SPACING_M)
+    grid = np.arange(0.0, length + TERRAIN_SPACING_M, TERRAIN_SPACING_M)
     n = grid.size
     rolling_nominal = np.interp(grid, s_points_m, rolling_points)
     terrain = 1.0 + params.terrain_resistance_variation * _smooth_noise(rng, n, params.terrain_correlation_m)
@@ -147,7 +147,7 @@ def build_course(
         approach = np.sqrt(v_cap**2 + 2.0 * params.obstacle_decel_mps2 * np.maximum(start - grid, 0.0))
         this = np.where(grid <= start + zone, approach, np.inf)
         cap = np.minimum(cap, this)
-    return Course(
+    return Terrain(
         length_m=length,
         grade_rad=np.interp(grid, s_points_m, grade_points_rad),
         rolling_resistance=rolling,
@@ -194,14 +194,14 @@ def track_speed(
     v_ref_end_mps: float,
     dt_s: float,
     a_traction_max_mps2: float,
-    course: Course,
+    terrain: Terrain,
     params: DriverParams,
     g_mps2: float,
     grade_rad: float | None = None,
 ) -> TrackResult:
     """One sample step of the motion controller; the reference ramps from v0 to ``v_ref_end_mps``.
 
-    ``grade_rad`` replaces the course's grade (a speed trace gives its grade by time).
+    ``grade_rad`` replaces the terrain grade (a speed trace gives its grade by time).
     """
     n = params.substeps
     h = dt_s / n
@@ -210,8 +210,8 @@ def track_speed(
     tau, ki, lim = params.tracking_time_constant_s, params.integral_gain_per_s2, params.integral_limit_mps2
     ff, gain = params.feedforward_gain, params.disturbance_gain
     for j in range(1, n + 1):
-        i = course.index(s)
-        ref = min(v0_mps + a_ref * h * j, float(course.speed_cap_mps[i]))
+        i = terrain.index(s)
+        ref = min(v0_mps + a_ref * h * j, float(terrain.speed_cap_mps[i]))
         if ref <= params.stop_speed_mps and v <= params.stop_speed_mps and a_ref <= 0.0:
             v, integral = 0.0, 0.0  # holding on the brakes: no creeping, no wind-up
             continue
@@ -219,11 +219,11 @@ def track_speed(
         integral = min(max(integral + ki * err * h, -lim), lim)
         a_cmd = min(max(ff * a_ref + err / tau + integral, -params.decel_max_mps2), params.accel_max_mps2)
         # what the controller's feed-forward does not know: terrain patches and the slope
-        extra_rolling = float(course.rolling_resistance[i] - course.rolling_nominal[i])
-        grade = float(course.grade_rad[i]) if grade_rad is None else grade_rad
+        extra_rolling = float(terrain.rolling_resistance[i] - terrain.rolling_nominal[i])
+        grade = float(terrain.grade_rad[i]) if grade_rad is None else grade_rad
         disturbance = -g_mps2 * gain * (extra_rolling + math.sin(grade))
         # the traction limit is on the net acceleration (it already includes every resistance)
-        a = min(a_cmd + disturbance + float(course.accel_noise_mps2[i]), a_traction_max_mps2)
+        a = min(a_cmd + disturbance + float(terrain.accel_noise_mps2[i]), a_traction_max_mps2)
         v_new = max(v + a * h, 0.0)
         s += 0.5 * (v + v_new) * h
         v = v_new
@@ -233,16 +233,16 @@ def track_speed(
 def traction_limit_mps2(
     v_mps: float,
     dt_s: float,
-    course: Course,
+    terrain: Terrain,
     s_m: float,
     vehicle: VehicleParams,
     grade_rad: float | None = None,
 ) -> float:
     """The vehicle's largest net acceleration over a step at the traction motors' force and power limits."""
-    i = course.index(s_m)
-    kappa = float(course.curvature_1pm[i])
-    grade = float(course.grade_rad[i]) if grade_rad is None else grade_rad
-    rolling = float(course.rolling_resistance[i])
+    i = terrain.index(s_m)
+    kappa = float(terrain.curvature_1pm[i])
+    grade = float(terrain.grade_rad[i]) if grade_rad is None else grade_rad
+    rolling = float(terrain.rolling_resistance[i])
     return max_acceleration_mps2(
         v_mps, dt_s, grade, kappa * v_mps, rolling, vehicle.motor_power_max_w, vehicle
     )
