@@ -1,0 +1,60 @@
+"""``tracked-ems simulate``: one strategy on one scenario through the offline closed loop."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser("simulate", help="run one EMS strategy on a scenario (offline closed loop)")
+    parser.add_argument("--scenario", default="default", help="path or speed-trace CSV, or 'default'")
+    parser.add_argument("--strategy", required=True, choices=("rule", "mpc", "ecms", "global-dp"))
+    parser.add_argument("--predictor", default="cnn_lstm",
+                        help="MPC forecast: exponential|markov|mlp|planned|cnn_lstm|persistence|oracle")
+    parser.add_argument("--horizon", type=float, default=None, help="MPC horizon in seconds (default: config)")
+    parser.add_argument("--cost", choices=("terminal", "eq4"), default=None, help="MPC cost (default: config)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the drive's disturbances")
+    parser.add_argument("--json", required=True, help="summary JSON to write")
+    parser.add_argument("--trace", default=None, help="per-step CSV trace to write")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tracked_ems.cli.common import write_json
+    from tracked_ems.ems.mpc import load_mpc_params
+    from tracked_ems.model.powertrain import load_powertrain
+    from tracked_ems.prediction.params import PREDICTOR_NAMES, load_predictor_params
+    from tracked_ems.sim.drive import drive_scenario
+    from tracked_ems.sim.report import write_trace_csv
+    from tracked_ems.sim.scenario import load_scenario
+    from tracked_ems.sim.strategies import ORACLE, run_strategy
+
+    started = time.perf_counter()
+    if args.predictor not in (*PREDICTOR_NAMES, ORACLE):
+        raise ValueError(f"unknown predictor {args.predictor!r}, expected one of "
+                         f"{', '.join((*PREDICTOR_NAMES, ORACLE))}")
+    dt_s = 1.0
+    horizon_steps = None
+    if args.horizon is not None:
+        if not args.horizon >= dt_s:
+            raise ValueError(f"--horizon must be >= {dt_s} s, got {args.horizon}")
+        horizon_steps = int(math.ceil(args.horizon / dt_s))
+    scenario = load_scenario(args.scenario)
+    plan_steps = max(load_predictor_params().horizon_steps, horizon_steps or load_mpc_params().horizon_steps)
+    drive = drive_scenario(scenario, dt_s=dt_s, horizon_steps=plan_steps, seed=args.seed)
+    result = run_strategy(drive, args.strategy, load_powertrain(), args.predictor, horizon_steps, args.cost)
+    summary = result.summary()
+    summary["loop_wall_s"] = summary["wall_s"]
+    summary["wall_s"] = time.perf_counter() - started
+    summary["seed"] = args.seed
+    write_json(args.json, summary)
+    if args.trace:
+        write_trace_csv(result, args.trace)
+    print(f"{scenario.name}: {args.strategy} fuel {summary['fuel_g']:.1f} g, equivalent {summary['fuel_equiv_g']:.1f} g, "
+          f"SOC {summary['soc_initial']:.4f} -> {summary['soc_final']:.4f} "
+          f"[{summary['soc_min']:.4f}, {summary['soc_max']:.4f}], {summary['duration_s']:.0f} s, "
+          f"wall {summary['wall_s']:.2f} s")
+    return 0
