@@ -41,12 +41,17 @@ from tracked_ems.bags.recorder import BagWriter, WrittenBag
 from tracked_ems.bags.topics import GRAPH_TOPICS, INFRASTRUCTURE_TOPICS, message_class
 from tracked_ems.bags.typestore import typestore
 
+INFINITE_NS = 2**63 - 1
+INFINITE_BAG_TIME = QosTime(2147483647, 4294967295)  # how rosbag2 writes an infinite duration
+
 
 def bag_qos(profile: QoSProfile) -> Qos:
     """rclpy QoS -> rosbags Qos (both use the rmw enum values)."""
 
     def qtime(duration: Any) -> QosTime:
         ns = int(duration.nanoseconds)
+        if ns >= INFINITE_NS:
+            return INFINITE_BAG_TIME
         return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
 
     return Qos(

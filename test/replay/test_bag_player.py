@@ -1,0 +1,88 @@
+"""tracked_ems.bags.player: the playback window, rate arithmetic and QoS choice."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from bag_samples import NS, write_input_bag
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+from tracked_ems.bags.player import Playback, PlaybackOptions, TopicQos
+from tracked_ems.bags.reader import BagReader
+from tracked_ems.bags.topics import INPUT_TOPICS
+
+pytestmark = pytest.mark.replay
+
+
+@pytest.fixture(scope="module")
+def reader(tmp_path_factory: pytest.TempPathFactory) -> BagReader:
+    path = tmp_path_factory.mktemp("player") / "inputs"
+    write_input_bag(path, duration_s=10.0)  # t = 5.0 .. 14.95 s
+    return BagReader(path)
+
+
+def test_whole_bag_at_rate_10(reader: BagReader) -> None:
+    pb = Playback(reader, PlaybackOptions(rate=10.0))
+    assert pb.start_ns == 5 * NS and pb.end_ns == reader.end_ns + 1
+    assert pb.due_s(5 * NS) == 0.0
+    assert pb.due_s(7 * NS) == pytest.approx(0.2)  # 2 s of bag at x10
+    assert pb.bag_time_ns(0.2) == 7 * NS
+    assert pb.bag_time_ns(-1.0) == pb.start_ns and pb.bag_time_ns(1e6) == pb.end_ns
+    msgs = list(pb.messages())
+    assert {m.topic for m in msgs} == set(INPUT_TOPICS)  # the recorded setpoints are not played
+    assert len(msgs) == 200 + 100 + 100 + 10
+    assert [m.time_ns for m in msgs] == sorted(m.time_ns for m in msgs)
+
+
+def test_window_and_topic_selection(reader: BagReader) -> None:
+    options = PlaybackOptions(topics=("/vehicle/battery",), start_offset_s=2.0, end_offset_s=3.0, rate=0.5)
+    pb = Playback(reader, options)
+    times = [m.time_ns for m in pb.messages()]
+    assert times == [7 * NS + k * NS // 10 for k in range(10)]
+    assert pb.duration_s == pytest.approx(1.0)
+    assert pb.due_s(8 * NS) == pytest.approx(2.0)  # 1 s of bag at x0.5
+    assert pb.types == {"/vehicle/battery": "sensor_msgs/msg/BatteryState"}
+
+
+def test_end_past_the_bag_is_clamped(reader: BagReader) -> None:
+    pb = Playback(reader, PlaybackOptions(start_offset_s=9.0, end_offset_s=100.0))
+    assert pb.end_ns == reader.end_ns + 1
+    assert min(m.time_ns for m in pb.messages()) >= 14 * NS
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"rate": 0.0}, "playback rate must be > 0"),
+        ({"rate": float("nan")}, "playback rate must be > 0"),
+        ({"start_offset_s": -1.0}, "start offset must be >= 0 s"),
+        ({"start_offset_s": 3.0, "end_offset_s": 2.0}, "must be after the start offset"),
+        ({"topics": ()}, "no topics to play"),
+    ],
+)
+def test_bad_options(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        PlaybackOptions(**kwargs)  # type: ignore[arg-type]
+
+
+def test_bad_window_and_topics(reader: BagReader, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"start offset 50.0 s is past the bag's end \(9.950 s\)"):
+        Playback(reader, PlaybackOptions(start_offset_s=50.0))
+    with pytest.raises(ValueError, match="no topic /nope in the bag"):
+        Playback(reader, PlaybackOptions(topics=("/nope",)))
+
+
+def qos(reliability: QosReliability, durability: QosDurability) -> Qos:
+    t = QosTime(0, 0)
+    return Qos(QosHistory.KEEP_LAST, 1, reliability, durability, t, t, QosLiveliness.AUTOMATIC, t, False)
+
+
+def test_topic_qos_follows_the_recorded_publishers() -> None:
+    assert TopicQos.from_recorded([]) == TopicQos(reliable=True, transient_local=True)
+    latched = qos(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
+    volatile = qos(QosReliability.RELIABLE, QosDurability.VOLATILE)
+    lossy = qos(QosReliability.BEST_EFFORT, QosDurability.VOLATILE)
+    assert TopicQos.from_recorded([latched]) == TopicQos(reliable=True, transient_local=True)
+    assert TopicQos.from_recorded([latched, volatile]) == TopicQos(reliable=True, transient_local=False)
+    assert TopicQos.from_recorded([lossy]) == TopicQos(reliable=False, transient_local=False)

@@ -1,0 +1,129 @@
+"""bag_player as a real process: what it publishes, recorded again by bag_recorder, is
+the selected part of the bag byte for byte, in order, never ahead of the chosen rate,
+with a monotonic /clock spanning the window."""
+
+from __future__ import annotations
+
+import re
+import signal
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from bag_samples import NS, write_input_bag
+from helpers import Proc
+
+from tracked_ems.bags.reader import BagReader
+from tracked_ems.bags.topics import CLOCK_TOPIC, INPUT_TOPICS
+
+pytestmark = [pytest.mark.integration, pytest.mark.replay]
+
+pytest.importorskip("rclpy")
+pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
+
+RATE = 20.0
+
+
+@pytest.fixture(scope="module")
+def source_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("play") / "inputs"
+    write_input_bag(path, duration_s=10.0)
+    return path
+
+
+def same_payload(received: bytes, sent: bytes) -> bool:
+    """Equal CDR; DDS may pad the serialized payload to a multiple of 4 bytes."""
+    extra = received[len(sent) :]
+    return received[: len(sent)] == sent and len(extra) < 4 and not any(extra)
+
+
+def play_and_record(
+    start_proc: Callable[..., Proc], bag: Path, out: Path, topics: tuple[str, ...], *player_params: str
+) -> Proc:
+    record = [*topics, CLOCK_TOPIC]
+    rec = start_proc(
+        [
+            "-m",
+            "tracked_ems.nodes.bag_recorder_node",
+            "--ros-args",
+            "-p",
+            f"output:={out}",
+            "-p",
+            f"topics:=[{','.join(record)}]",
+        ],
+        python=True,
+        name="recorder",
+    )
+    rec.wait_for_output(r"recording to", timeout_s=30)
+    player = start_proc(
+        [
+            "-m",
+            "tracked_ems.nodes.bag_player_node",
+            "--ros-args",
+            "-p",
+            f"bag:={bag}",
+            "-p",
+            f"topics:=[{','.join(topics)}]",
+            *player_params,
+        ],
+        python=True,
+        name="player",
+    )
+    assert player.wait(timeout_s=60) == 0, player.tail()
+    rec.send_signal(signal.SIGINT)
+    assert rec.wait(timeout_s=30) == 0, rec.tail()
+    return player
+
+
+def test_plays_every_input_message_at_the_rate(
+    start_proc: Callable[..., Proc], source_bag: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "replayed"
+    player = play_and_record(start_proc, source_bag, out, INPUT_TOPICS, "-p", f"rate:={RATE}")
+    assert re.search(r"played 410 messages", player.output()), player.tail()
+
+    original = BagReader(source_bag)
+    replayed = BagReader(out)
+    for topic in INPUT_TOPICS:
+        sent = [m.data for m in original.raw_messages([topic])]
+        got = [m.data for m in replayed.raw_messages([topic])]
+        assert len(got) == len(sent), f"{topic}: {len(got)} of {len(sent)} messages"
+        changed = [k for k, (g, e) in enumerate(zip(got, sent)) if not same_payload(g, e)]
+        assert not changed, f"{topic}: messages {changed[:5]}... changed or reordered"
+
+    # Never ahead of the rate: the last message went out no earlier than its due time.
+    timing = re.search(r"([\d.]+) s of bag in ([\d.]+) s wall", player.output())
+    assert timing, player.tail()
+    assert float(timing[2]) >= float(timing[1]) / RATE * 0.999
+
+    clock = [msg.clock.sec * NS + msg.clock.nanosec for _, _, msg in replayed.messages([CLOCK_TOPIC])]
+    assert clock == sorted(set(clock)), "/clock must increase"
+    assert clock[0] >= original.start_ns and clock[-1] == original.end_ns
+    times = {m.time_ns for m in original.raw_messages(list(INPUT_TOPICS))}
+    assert times <= set(clock)  # /clock steps to each message's time before sending it
+
+
+def test_topic_selection_and_window(
+    start_proc: Callable[..., Proc], source_bag: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "window"
+    params = ["-p", "rate:=50.0", "-p", "start_offset_s:=2.0", "-p", "end_offset_s:=4.0"]
+    play_and_record(start_proc, source_bag, out, ("/vehicle/battery",), *params)
+    replayed = BagReader(out)
+    assert set(replayed.topics) == {"/vehicle/battery", CLOCK_TOPIC}
+    stamps = [
+        m.header.stamp.sec * NS + m.header.stamp.nanosec
+        for _, _, m in replayed.messages(["/vehicle/battery"])
+    ]
+    assert stamps == [7 * NS + k * NS // 10 for k in range(20)]
+
+
+def test_bad_bag_exits_2_with_one_line(start_proc: Callable[..., Proc], tmp_path: Path) -> None:
+    junk = tmp_path / "junk.mcap"
+    junk.write_text("not a bag\n")
+    player = start_proc(
+        ["-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={junk}"], python=True
+    )
+    assert player.wait(timeout_s=30) == 2
+    lines = [line for line in player.output().splitlines() if "error" in line]
+    assert lines == [f"bag_player: error: {junk}: not an MCAP file (starts with b'not a ba')"]
