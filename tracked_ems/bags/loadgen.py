@@ -73,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 3
             time.sleep(0.02)
         per_topic = max(1, round(args.rate_hz * args.duration_s / len(pubs)))
+        print(f"loadgen: matched, publishing {per_topic} per topic", flush=True)
         period_s = len(pubs) / args.rate_hz
         start = time.monotonic()
         for k in range(per_topic):
