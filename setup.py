@@ -23,6 +23,8 @@ setup(
     entry_points={
         "console_scripts": [
             "tracked-ems = tracked_ems.cli:main",
+            "bag_recorder = tracked_ems.nodes.bag_recorder_node:main",
+            "bag_player = tracked_ems.nodes.bag_player_node:main",
         ],
     },
 )
