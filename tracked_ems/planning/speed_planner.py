@@ -28,7 +28,7 @@ FloatArray = NDArray[np.float64]
 
 # Projection rounds per eq. (3) step: segment times depend on the speeds being changed; an odd
 # number of fixed-point rounds ends on the conservative (feasible) side.
-_JERK_ROUNDS = 3
+_JERK_ROUNDS = 5
 # Jerk violations below this (m/s^3) count as none: float noise of the passes on long paths.
 _JERK_SLACK = 1e-9
 # Relative weight of point 0's jerk condition in the isotonic regression (a hard constraint).
@@ -48,7 +48,9 @@ class SpeedProfile:
     which each point is reached (0 at the first). ``v_limit_mps`` is eq. (1) with the per-point
     limits. ``initial_speed_feasible`` is False when the current state cannot keep the limits
     (too fast for the first segment, a curve or a stop ahead): the plan then brakes as hard as
-    eq. (2)-(3) allow, and ``message`` says so.
+    eq. (2)-(3) allow, and ``message`` says so. ``a0_mps2`` and ``tau_before_s`` are the initial
+    acceleration the plan starts from (0 for a standing vehicle) and the time counted before
+    point 0, as eq. (3) at point 0 uses them (see ``point_jerks_mps3``).
     """
 
     s_m: FloatArray
@@ -62,6 +64,8 @@ class SpeedProfile:
     initial_speed_feasible: bool
     ends_at_stop: bool
     message: str
+    a0_mps2: float = 0.0
+    tau_before_s: float = 0.0
 
     @property
     def n_points(self) -> int:
@@ -136,13 +140,15 @@ def point_jerks_mps3(s_m: FloatArray, v_mps: FloatArray, a0_mps2: float, ends_at
 
 
 class _JerkLimiter:
-    """Eq. (3) step on v^2: lowers speeds around points whose jerk is out of [-j_max, j_max].
+    """Eq. (3) on v^2 for one grid: jerk-limited passes and the lowering steps between them.
 
-    Where the acceleration drops too fast (J < -j_max) the speeds around the point are rounded off
-    from below (exactly, all such points at once: see ``_round_concave``); where it rises too fast (J > j_max) the next point is lowered when accelerating (a later, gentler
-    start) and the previous one when braking (an earlier, gentler approach), split at a turn from
-    braking to acceleration; each such change solves its three-point condition with the segment
-    times it produces. Precomputes what depends only on the grid.
+    ``backward``/``forward`` are the eq. (2) passes with the greedy jerk-limited ramp where a
+    braking line ends / an acceleration line starts. ``step`` then fixes what the ramps leave:
+    where the acceleration drops too fast (J < -j_max) the speeds around the point are rounded off
+    from below (exactly, all such points at once: ``_round_concave``); where it rises too fast
+    (J > j_max) the next point is lowered when accelerating (a later, gentler start) and the
+    previous one when braking (an earlier, gentler approach), split at a turn from braking to
+    acceleration. Precomputes what depends only on the grid.
     """
 
     def __init__(self, s_m: FloatArray, j_max_mps3: float, a0_mps2: float, ends_at_stop: bool,
@@ -183,11 +189,6 @@ class _JerkLimiter:
         allowance = 0.5 * self.j * (tau_ext[:-1] + tau_ext[1:])
         jump = acc_ext[1:] - acc_ext[:-1]
         return acc_ext[:-1], acc_ext[1:], allowance, np.abs(jump) - allowance
-
-    def start_infeasible(self, v_sq: FloatArray) -> bool:
-        """True when the acceleration must drop at point 0 faster than eq. (3) allows (no step can fix it)."""
-        acc_before, acc_after, allowance, excess = self.violations(v_sq)
-        return bool(acc_after[0] < acc_before[0] and excess[0] > _JERK_SLACK * max(float(allowance[0]), 1.0))
 
     def _segment_times(self, v_sq: FloatArray) -> FloatArray:
         v = np.sqrt(v_sq)
@@ -366,8 +367,8 @@ class _JerkLimiter:
             d_prev = np.minimum((1.0 - share) * excess, room_prev)
             d_next = np.minimum(excess - d_prev, room_next)
             d_prev = np.minimum(excess - d_next, room_prev)
-            new_prev = u_prev - h_a * d_prev
-            new_next = u_next - h_b * d_next
+            new_prev = np.maximum(u_prev - h_a * d_prev, 0.0)
+            new_next = np.maximum(u_next - h_b * d_next, 0.0)
         np.minimum.at(out, iq[~next_fixed], new_next[~next_fixed])
         np.minimum.at(out, ip[~prev_fixed], new_prev[~prev_fixed])
 
@@ -479,42 +480,72 @@ def plan_speed(s_m: ArrayLike, curvature_1pm: ArrayLike, params: PlannerParams, 
     u_limit = v_limit**2
     if ends_at_stop:
         u_limit[-1] = 0.0
-    floor = hardest_braking_sq(s, v0, a0, params.d_max_mps2, params.j_max_mps3 if use_jerk else None, tau_before)
+    if np.any((u_limit[1:-1] <= 0.0) & ((u_limit[:-2] <= 0.0) | (u_limit[2:] <= 0.0))):
+        raise ValueError("plan_speed: v_max_mps is 0 at two neighbouring points inside the path (a plan cannot "
+                         "pass there); end the plan at a stop instead")
+    notes: list[str] = []
+    j_max = params.j_max_mps3 if use_jerk else None
+    u, iterations, converged = _iterate(s, u_limit, params, v0, a0, j_max, ends_at_stop, tau_before)
+    rest = np.flatnonzero((u[1:-1] <= 0.0) & (u[2:] <= 0.0)) + 1
+    if rest.size:
+        # The current braking cannot be eased off (eq. 3) before the vehicle stands still: the
+        # plan stops there and starts again from rest.
+        k = int(rest[0])
+        notes.append(f"the current deceleration cannot be eased off before standing still: stops at "
+                     f"s = {s[k]:.3f} m and starts again")
+        again = plan_speed(s[k:], kappa[k:], params, v0_mps=0.0, a0_mps2=0.0,
+                           v_max_mps=None if v_cap is None else v_cap[k:],
+                           stop_at_s_m=float(s[-1]) if ends_at_stop else None, jerk_limit=use_jerk)
+        v = np.concatenate((np.sqrt(np.maximum(u[:k + 1], 0.0)), again.v_mps[1:]))
+        v[0] = v0
+        if again.n_points == 1:  # too close to the stop to start again: the plan ends standing here
+            s, kappa, v_limit = s[:k + 1], kappa[:k + 1], v_limit[:k + 1]
+        return _profile(s, v, kappa, v_limit, iterations + again.iterations, converged and again.converged,
+                        False, ends_at_stop, v0, [*notes, *again.message.split("; ")] if again.message else notes,
+                        a0, tau_before)
+    # The plan keeps eq. (1) and the stop unless the current state made that impossible.
+    feasible = bool(np.all(u[1:] <= u_limit[1:] * (1.0 + _V_SQ_SLACK) + _V_SQ_SLACK)
+                    and v0 <= v_limit[0] * (1.0 + _V_SQ_SLACK))
+    unplanned_rest = np.flatnonzero((u[1:] <= 0.0) & (u_limit[1:] > 0.0)) + 1
+    if unplanned_rest.size:
+        feasible = False
+        notes.append(f"the current deceleration cannot be eased off before standing still (at s = "
+                     f"{s[unplanned_rest[0]]:.3f} m)")
+    if j_max is not None and feasible:
+        # Eq. (3) everywhere: what the lowering steps could not fix comes from the current state.
+        limiter = _JerkLimiter(s, j_max, a0, ends_at_stop, tau_before, params.a_max_mps2, params.d_max_mps2)
+        _, _, allowance, excess = limiter.violations(u)
+        feasible = not bool(np.any(excess > _JERK_SLACK * np.maximum(allowance, 1.0) + 1e-9))
+    v = np.sqrt(np.maximum(u, 0.0))
+    v[0] = v0
+    return _profile(s, v, kappa, v_limit, iterations, converged, feasible, ends_at_stop, v0, notes, a0, tau_before)
+
+
+def _iterate(s: FloatArray, u_limit: FloatArray, params: PlannerParams, v0: float, a0: float,
+             j_max: float | None, ends_at_stop: bool, tau_before: float) -> tuple[FloatArray, int, bool]:
+    """Eq. (1)-(3) to a fixpoint on v^2 from the eq. (1) limits; returns (v^2, iterations, converged)."""
+    floor = hardest_braking_sq(s, v0, a0, params.d_max_mps2, j_max, tau_before)
     u = u_limit.copy()
     u[0] = v0**2
-    limiter = (_JerkLimiter(s, params.j_max_mps3, a0, ends_at_stop, tau_before, params.a_max_mps2,
-                            params.d_max_mps2) if use_jerk else None)
-
-    converged = False
+    if j_max is None:
+        return _accel_limited_sq(u, s, params, floor, v0), 1, True
+    limiter = _JerkLimiter(s, j_max, a0, ends_at_stop, tau_before, params.a_max_mps2, params.d_max_mps2)
     iterations = 0
-    for iterations in range(1, params.max_iterations + 1):
+    while iterations < params.max_iterations:
+        iterations += 1
         previous = u
-        if limiter is None:
-            u = _accel_limited_sq(u, s, params, floor, v0)
-            converged = True
-            break
         u = np.maximum(limiter.backward(u), floor)
         u[0] = v0**2
         u = limiter.forward(u)
         lowered = limiter.step(u, floor)
         if lowered is u:
-            converged = True
-            break
+            return u, iterations, True
         change = float(np.max(np.abs(np.sqrt(lowered) - np.sqrt(previous))))
         u = lowered
         if change <= params.tolerance_mps:
             # Changes below the tolerance: finish with the exact eq. (2) passes (their changes are as small).
-            u = _accel_limited_sq(u, s, params, floor, v0)
-            converged = True
-            break
-    # The plan keeps eq. (1) and the stop unless the current state made that impossible.
-    feasible = bool(np.all(u[1:] <= u_limit[1:] * (1.0 + _V_SQ_SLACK) + _V_SQ_SLACK)
-                    and v0 <= v_limit[0] * (1.0 + _V_SQ_SLACK))
-    if limiter is not None and limiter.start_infeasible(u):
-        feasible = False
-    v = np.sqrt(np.maximum(u, 0.0))
-    v[0] = v0
-    return _profile(s, v, kappa, v_limit, iterations, converged, feasible, ends_at_stop, v0)
+            return _accel_limited_sq(u, s, params, floor, v0), iterations, True
+    return u, iterations, False
 
 
 def _accel_limited_sq(v_sq: FloatArray, s: FloatArray, params: PlannerParams, floor: FloatArray,
@@ -526,19 +557,24 @@ def _accel_limited_sq(v_sq: FloatArray, s: FloatArray, params: PlannerParams, fl
 
 
 def _profile(s: FloatArray, v: FloatArray, kappa: FloatArray, v_limit: FloatArray, iterations: int,
-             converged: bool, feasible: bool, ends_at_stop: bool, v0: float) -> SpeedProfile:
+             converged: bool, feasible: bool, ends_at_stop: bool, v0: float, notes: list[str], a0: float,
+             tau_before: float) -> SpeedProfile:
     tau = segment_times_s(s, v)
+    if v0 == 0.0 and ends_at_stop and not np.any(v > 0.0):
+        # Standing just before the stop, too close to start (jerk-limited) and stop again: stay.
+        s, v, kappa, v_limit, tau = s[:1], v[:1], kappa[:1], v_limit[:1], tau[:0]
+        notes = [*notes, "standing: the stop ahead is too close to move to"]
     if not np.all(np.isfinite(tau)):
-        raise ValueError("plan_speed: the plan stands still before its end (a segment with zero speed at "
-                         "both ends); check v_max_mps for zeros inside the path")
+        raise ValueError("plan_speed: the plan stands still before its end (a segment with zero speed at both "
+                         "ends)")
     t = np.concatenate(([0.0], np.cumsum(tau)))
     acc = segment_accelerations_mps2(s, v)
-    a = np.append(acc, 0.0 if ends_at_stop else acc[-1])
-    messages = []
+    a = np.append(acc, 0.0 if ends_at_stop or acc.size == 0 else acc[-1])
+    messages = list(notes)
     if not feasible:
         messages.append(f"initial speed {v0:.3f} m/s exceeds what the path ahead allows; braking as hard as allowed")
     if not converged:
         messages.append(f"no fixpoint within {iterations} iterations")
     return SpeedProfile(s_m=s, v_mps=v, a_mps2=a, t_s=t, curvature_1pm=kappa, v_limit_mps=v_limit,
                         iterations=iterations, converged=converged, initial_speed_feasible=feasible,
-                        ends_at_stop=ends_at_stop, message="; ".join(messages))
+                        ends_at_stop=ends_at_stop, message="; ".join(messages), a0_mps2=a0, tau_before_s=tau_before)
