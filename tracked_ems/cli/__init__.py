@@ -11,7 +11,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS = ("simulate", "model", "derive-maps", "make-scenarios")
+COMMANDS = ("simulate", "model", "derive-maps", "make-scenarios", "train", "predict-eval")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -137,7 +137,7 @@ class CnnLstmPredictor(Predictor):
                 loss = torch.mean((self.net(x_train[batch]) - y_train[batch]) ** 2)
                 loss.backward()  # type: ignore[no-untyped-call]
                 optimizer.step()
-                total += float(loss) * batch.numel()
+                total += loss.item() * batch.numel()
             scheduler.step()
             self.net.eval()
             train_rmse = math.sqrt(total / n) * self.delta_scale_mps
