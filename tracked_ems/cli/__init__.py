@@ -11,7 +11,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS = ("simulate", "model", "derive-maps", "make-scenarios", "train", "predict-eval")
+COMMANDS = ("simulate", "model", "evaluate", "bench", "derive-maps", "make-scenarios", "train", "predict-eval", "plan")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -113,7 +113,10 @@ class DpEngine:
         self.power_grid_w = np.linspace(0.0, powertrain.genset.power_max_w, grid.power_points)
         step_rpm = float(self.speed_grid_rpm[1] - self.speed_grid_rpm[0])
         self.max_offset = int(np.floor(lim.engine_speed_rate_max_rpm_per_s * dt_s / step_rpm + 1e-9))
-        self.grid_transitions = self.transitions_from(self.speed_grid_rpm)
+        full = self.transitions_from(self.speed_grid_rpm)
+        used = np.isfinite(full.fuel_g).any(axis=(0, 2))  # grid starts never need the off-grid margin
+        self.grid_transitions = Transitions(full.end_index[:, used], full.fuel_g[:, used],
+                                            full.generator_torque_nm[:, used])
 
     def transitions_from(self, start_rpm: FloatArray) -> Transitions:
         """Eq. (15)-(16) for every start speed, reachable grid end speed and power level."""

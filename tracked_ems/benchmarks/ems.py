@@ -1,0 +1,80 @@
+"""Benchmarks of the EMS core: MPC step, global DP, offline closed loop (grid sizes beside the times)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from tracked_ems.ems.dp import load_dp_grid
+from tracked_ems.ems.global_dp import GlobalDp, load_global_dp_params
+from tracked_ems.ems.mpc import Mpc, load_mpc_params
+from tracked_ems.ems.strategy import EmsInputs
+from tracked_ems.model.powertrain import load_powertrain
+from tracked_ems.sim.closed_loop import drive_demand_w
+from tracked_ems.sim.drive import drive_scenario
+from tracked_ems.sim.scenario import load_scenario
+from tracked_ems.sim.strategies import run_mpc
+
+GLOBAL_DP_STEPS = 1800
+
+
+def _percentiles(samples: list[float]) -> dict[str, float]:
+    a = np.array(samples)
+    return {"p50_s": float(np.median(a)), "p99_s": float(np.percentile(a, 99)), "max_s": float(a.max()),
+            "samples": int(a.size)}
+
+
+def bench_mpc(quick: bool) -> dict[str, Any]:
+    """MPC ``decide`` on the demand and states of the default drive, at several horizons."""
+    pt = load_powertrain()
+    drive = drive_scenario(load_scenario("default"), horizon_steps=40)
+    demand = np.concatenate([drive_demand_w(drive, pt), np.zeros(40)])
+    grid = load_dp_grid()
+    base = load_mpc_params()
+    lim = pt.params.limits
+    rng = np.random.default_rng(0)
+    steps = rng.choice(drive.n_steps, size=60 if quick else 400, replace=False)
+    out: dict[str, Any] = {"grid": {"speed_points": grid.speed_points, "power_points": grid.power_points,
+                                    "soc_points": base.soc_points}}
+    for horizon in (5, 20, 40):
+        mpc = Mpc(pt, replace(base, horizon_steps=horizon), grid, drive.dt_s)
+        times = []
+        for k in steps:
+            speed = float(rng.uniform(lim.engine_speed_min_rpm, lim.engine_speed_max_rpm))
+            inputs = EmsInputs(float(k), float(rng.uniform(0.62, 0.78)), speed, demand[k:k + horizon])
+            tick = time.perf_counter()
+            mpc.decide(inputs, drive.dt_s)
+            times.append(time.perf_counter() - tick)
+        out[f"horizon_{horizon}s"] = _percentiles(times)
+    out.update({k: v for k, v in out["horizon_5s"].items()})
+    return out
+
+
+def bench_global_dp() -> dict[str, Any]:
+    """Global DP over 1800 steps of real demand (the default drive's, repeated to 1800 s)."""
+    pt = load_powertrain()
+    drive = drive_scenario(load_scenario("default"))
+    demand = np.resize(drive_demand_w(drive, pt), GLOBAL_DP_STEPS)
+    tick = time.perf_counter()
+    dp = GlobalDp(pt, demand, pt.params.limits.soc_initial, drive.dt_s)
+    wall = time.perf_counter() - tick
+    grid, params = load_dp_grid(), load_global_dp_params()
+    return {"wall_s": wall, "steps": GLOBAL_DP_STEPS, "speed_points": grid.speed_points,
+            "power_points": grid.power_points, "soc_points": params.soc_points,
+            "coarse_soc_points": params.coarse_soc_points, "feasible": bool(dp.path.feasible)}
+
+
+def bench_closed_loop() -> dict[str, Any]:
+    """Planner + driver (the drive), CNN-LSTM forecasts, MPC and plant on the default scenario."""
+    pt = load_powertrain()
+    tick = time.perf_counter()
+    drive = drive_scenario(load_scenario("default"))
+    drive_s = time.perf_counter() - tick
+    result = run_mpc(drive, pt, "cnn_lstm")
+    wall = time.perf_counter() - tick
+    return {"real_time_factor": drive.duration_s / wall, "duration_s": drive.duration_s, "wall_s": wall,
+            "drive_wall_s": drive_s, "ems_loop_wall_s": result.wall_s, "predictor": "cnn_lstm",
+            "horizon_steps": load_mpc_params().horizon_steps}
