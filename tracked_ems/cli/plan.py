@@ -1,0 +1,99 @@
+"""``tracked-ems plan``: the local speed planner (eq. 1-3) over a whole path file, as JSON.
+
+The path is a scenario path CSV (``x_m, y_m``; optional ``v_max_mps`` per point and ``stop_s``:
+points with a stop get v = 0). The plan starts at the first point with ``--v0`` (default at rest)
+and ends with a stop at the last point of an open path; a closed loop is planned for one lap back
+to its first point, ending free unless ``--stop-at-end``. Limits come from
+``config/speed_planner.yaml`` (or ``--config``) and can be overridden by the options below.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+_OVERRIDES = (
+    ("--v-max", "v_max_mps", "global speed limit, m/s"),
+    ("--a-lat-max", "a_lat_max_mps2", "lateral acceleration limit, m/s^2"),
+    ("--a-max", "a_max_mps2", "acceleration limit, m/s^2"),
+    ("--d-max", "d_max_mps2", "deceleration limit (positive), m/s^2"),
+    ("--j-max", "j_max_mps3", "jerk limit, m/s^3"),
+    ("--v-min-curve", "v_min_curve_mps", "curve speed floor, m/s"),
+    ("--path-noise", "path_noise_m", "path point noise (std) for the curvature smoothing, m"),
+)
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser("plan", help="plan speeds over a path (eq. 1-3), write JSON")
+    parser.add_argument("--path", required=True, help="path CSV with x_m,y_m (optional v_max_mps, stop_s)")
+    parser.add_argument("--json", required=True, help="output JSON")
+    parser.add_argument("--config", default=None, help="planner parameter file (default config/speed_planner.yaml)")
+    for flag, field, text in _OVERRIDES:
+        parser.add_argument(flag, dest=field, type=float, default=None, help=f"{text} (overrides the config)")
+    jerk = parser.add_mutually_exclusive_group()
+    jerk.add_argument("--no-jerk-limit", dest="jerk_limit", action="store_false", default=None,
+                      help="eq. 1-2 only: the time-optimal forward-backward profile")
+    jerk.add_argument("--jerk-limit", dest="jerk_limit", action="store_true", help="apply eq. 3 (default)")
+    parser.add_argument("--v0", type=float, default=0.0, help="speed at the first point, m/s (default 0)")
+    parser.add_argument("--a0", type=float, default=0.0, help="acceleration at the first point, m/s^2 (default 0)")
+    parser.add_argument("--stop-at-end", action="store_true", help="closed loop: stop at the end of the lap")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+    import time
+    from pathlib import Path
+
+    import numpy as np
+
+    from tracked_ems.cli.common import write_json
+    from tracked_ems.planning import load_planner_params, path_geometry, plan_speed
+    from tracked_ems.sim.scenario import PathScenario, load_scenario
+
+    params = load_planner_params(Path(args.config) if args.config else None)
+    overrides = {field: getattr(args, field) for _flag, field, _text in _OVERRIDES if getattr(args, field) is not None}
+    if args.jerk_limit is not None:
+        overrides["jerk_limit"] = args.jerk_limit
+    for field, value in overrides.items():
+        if isinstance(value, float) and not np.isfinite(value):
+            raise ValueError(f"--{field}: must be finite, got {value}")
+    params = dataclasses.replace(params, **overrides)  # __post_init__ checks the values
+
+    scenario = load_scenario(args.path)
+    if not isinstance(scenario, PathScenario):
+        raise ValueError(f"{args.path}: a speed trace, not a path (needs x_m,y_m columns)")
+    started = time.perf_counter()
+    geometry = path_geometry(scenario.x_m, scenario.y_m, noise_m=params.path_noise_m,
+                             min_segment_m=params.min_segment_m)
+    s, kappa = geometry.s_m, geometry.curvature_1pm
+    v_cap = None if scenario.v_max_mps is None else geometry.per_point(scenario.v_max_mps, "v_max_mps")
+    stop_here = np.maximum.reduceat(scenario.stop_s, geometry.input_index) > 0.0
+    x, y = geometry.x_m, geometry.y_m
+    if geometry.closed:  # one lap: back to the first point
+        s, kappa = np.append(s, geometry.length_m), np.append(kappa, kappa[0])
+        x, y = np.append(x, x[0]), np.append(y, y[0])
+        stop_here = np.append(stop_here, stop_here[0])
+        if v_cap is not None:
+            v_cap = np.append(v_cap, v_cap[0])
+    if stop_here[1:].any():
+        v_cap = np.where(stop_here, 0.0, np.inf if v_cap is None else v_cap)
+        v_cap[0] = np.inf
+        v_cap = np.minimum(v_cap, params.v_max_mps)
+    stop_at = float(s[-1]) if (not geometry.closed or args.stop_at_end) else None
+    profile = plan_speed(s, kappa, params, v0_mps=args.v0, a0_mps2=args.a0, v_max_mps=v_cap, stop_at_s_m=stop_at)
+    wall = time.perf_counter() - started
+    n = profile.n_points
+    write_json(args.json, {
+        "path": str(args.path), "closed": geometry.closed, "length_m": float(s[-1]),
+        "s_m": profile.s_m, "v_mps": profile.v_mps, "a_mps2": profile.a_mps2, "t_s": profile.t_s,
+        "curvature_1pm": profile.curvature_1pm, "v_limit_mps": profile.v_limit_mps,
+        "x_m": x[:n], "y_m": y[:n],
+        "limits": params.limits, "jerk_limit": params.jerk_limit,
+        "converged": profile.converged, "iterations": profile.iterations,
+        "initial_speed_feasible": profile.initial_speed_feasible, "message": profile.message,
+        "duration_s": profile.duration_s, "points": n, "wall_s": wall,
+    })
+    print(f"wrote {args.json}: {n} points, {profile.duration_s:.1f} s, {profile.iterations} iterations, "
+          f"{'converged' if profile.converged else 'NOT converged'}")
+    return 0
