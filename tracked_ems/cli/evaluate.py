@@ -12,9 +12,15 @@ FIG12_STRATEGIES = ("rule", "mpc_cnn_lstm", "global_dp")
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("evaluate", help="Table III-style comparison of all strategies vs global DP")
-    parser.add_argument("--scenario", nargs="+", default=["proving_ground", "stop_and_go"],
-                        help="scenario CSVs or bundled names (default: both bundled scenarios)")
+    parser = subparsers.add_parser(
+        "evaluate", help="Table III-style comparison of all strategies vs global DP"
+    )
+    parser.add_argument(
+        "--scenario",
+        nargs="+",
+        default=["proving_ground", "stop_and_go"],
+        help="scenario CSVs or bundled names (default: both bundled scenarios)",
+    )
     parser.add_argument("--json", required=True, help="output JSON")
     parser.add_argument("--plots", default=None, help="folder for the PNG figures")
     parser.add_argument("--seed", type=int, default=0)
@@ -22,14 +28,17 @@ def register(subparsers: Any) -> None:
 
 
 def format_table(name: str, table: dict[str, dict[str, Any]]) -> str:
-    head = (f"{'strategy':<18}{'fuel g':>9}{'equiv g':>9}{'SOC end':>9}{'SOC range':>16}"
-            f"{'vs rule %':>10}{'gap DP %':>10}{'closed %':>10}")
+    head = (
+        f"{'strategy':<18}{'fuel g':>9}{'equiv g':>9}{'SOC end':>9}{'SOC range':>16}"
+        f"{'vs rule %':>10}{'gap DP %':>10}{'closed %':>10}"
+    )
     lines = [f"scenario {name}", head, "-" * len(head)]
     for strategy, row in table.items():
         lines.append(
             f"{strategy:<18}{row['fuel_g']:>9.1f}{row['fuel_equiv_g']:>9.1f}{row['soc_final']:>9.4f}"
             f"{row['soc_min']:>8.4f}-{row['soc_max']:.4f}{row['improvement_vs_rule_pct']:>10.2f}"
-            f"{row['gap_to_dp_exact_pct']:>10.2f}{row['gap_closed_pct']:>10.1f}")
+            f"{row['gap_to_dp_exact_pct']:>10.2f}{row['gap_closed_pct']:>10.1f}"
+        )
     return "\n".join(lines)
 
 
@@ -43,24 +52,40 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     powertrain = load_powertrain()
     scenarios = [load_scenario(spec) for spec in args.scenario]  # fail fast on a bad file
-    payload: dict[str, Any] = {"scenarios": {}, "notes": {
-        "gap_to_dp_exact_pct": "vs global DP re-solved to the run's own final SOC",
-        "gap_closed_pct": "(excess_rule - excess) / excess_rule, excess = fuel - DP(SOC_final)",
-        "fuel_equiv_g": "fuel + charge_value_g_per_soc * (SOC_initial - SOC_final)",
-        "ecms": "equivalence factor tuned per scenario for SOC_final = SOC_initial",
-    }}
+    payload: dict[str, Any] = {
+        "scenarios": {},
+        "notes": {
+            "gap_to_dp_exact_pct": "vs global DP re-solved to the run's own final SOC",
+            "gap_closed_pct": "(excess_rule - excess) / excess_rule, excess = fuel - DP(SOC_final)",
+            "fuel_equiv_g": "fuel + charge_value_g_per_soc * (SOC_initial - SOC_final)",
+            "ecms": "equivalence factor tuned per scenario for SOC_final = SOC_initial",
+        },
+    }
     for scenario in scenarios:
-        score = score_scenario(scenario, powertrain, seed=args.seed,
-                               progress=lambda m, n=scenario.name: print(f"[{n}] {m}", file=sys.stderr))
+
+        def progress(message: str, name: str = scenario.name) -> None:
+            print(f"[{name}] {message}", file=sys.stderr)
+
+        score = score_scenario(
+            scenario,
+            powertrain,
+            seed=args.seed,
+            progress=progress,
+        )
         table = score.table()
         payload["scenarios"][scenario.name] = {
-            "duration_s": score.drive.duration_s, "distance_m": score.drive.distance_m, "strategies": table}
+            "duration_s": score.drive.duration_s,
+            "distance_m": score.drive.distance_m,
+            "strategies": table,
+        }
         print(format_table(scenario.name, table))
         if args.plots:
             folder = Path(args.plots)
             plot_soc(score.runs, scenario.name, folder / f"{scenario.name}_soc.png")
             chosen = {k: v for k, v in score.runs.items() if k in FIG12_STRATEGIES}
-            plot_operating_points(chosen, powertrain, scenario.name, folder / f"{scenario.name}_operating_points.png")
+            plot_operating_points(
+                chosen, powertrain, scenario.name, folder / f"{scenario.name}_operating_points.png"
+            )
     payload["wall_s"] = time.perf_counter() - started
     write_json(args.json, payload)
     return 0

@@ -9,13 +9,22 @@ from typing import Any
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("simulate", help="run one EMS strategy on a scenario (offline closed loop)")
+    parser = subparsers.add_parser(
+        "simulate", help="run one EMS strategy on a scenario (offline closed loop)"
+    )
     parser.add_argument("--scenario", default="default", help="path or speed-trace CSV, or 'default'")
     parser.add_argument("--strategy", required=True, choices=("rule", "mpc", "ecms", "global-dp"))
-    parser.add_argument("--predictor", default="cnn_lstm",
-                        help="MPC forecast: exponential|markov|mlp|planned|cnn_lstm|persistence|oracle")
-    parser.add_argument("--horizon", type=float, default=None, help="MPC horizon in seconds (default: config)")
-    parser.add_argument("--cost", choices=("terminal", "eq4"), default=None, help="MPC cost (default: config)")
+    parser.add_argument(
+        "--predictor",
+        default="cnn_lstm",
+        help="MPC forecast: exponential|markov|mlp|planned|cnn_lstm|persistence|oracle",
+    )
+    parser.add_argument(
+        "--horizon", type=float, default=None, help="MPC horizon in seconds (default: config)"
+    )
+    parser.add_argument(
+        "--cost", choices=("terminal", "eq4"), default=None, help="MPC cost (default: config)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the drive's disturbances")
     parser.add_argument("--json", required=True, help="summary JSON to write")
     parser.add_argument("--trace", default=None, help="per-step CSV trace to write")
@@ -34,8 +43,9 @@ def run(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     if args.predictor not in (*PREDICTOR_NAMES, ORACLE):
-        raise ValueError(f"unknown predictor {args.predictor!r}, expected one of "
-                         f"{', '.join((*PREDICTOR_NAMES, ORACLE))}")
+        raise ValueError(
+            f"unknown predictor {args.predictor!r}, expected one of {', '.join((*PREDICTOR_NAMES, ORACLE))}"
+        )
     dt_s = 1.0
     horizon_steps = None
     if args.horizon is not None:
@@ -53,8 +63,10 @@ def run(args: argparse.Namespace) -> int:
     write_json(args.json, summary)
     if args.trace:
         write_trace_csv(result, args.trace)
-    print(f"{scenario.name}: {args.strategy} fuel {summary['fuel_g']:.1f} g, equivalent {summary['fuel_equiv_g']:.1f} g, "
-          f"SOC {summary['soc_initial']:.4f} -> {summary['soc_final']:.4f} "
-          f"[{summary['soc_min']:.4f}, {summary['soc_max']:.4f}], {summary['duration_s']:.0f} s, "
-          f"wall {summary['wall_s']:.2f} s")
+    print(
+        f"{scenario.name}: {args.strategy} fuel {summary['fuel_g']:.1f} g, equivalent {summary['fuel_equiv_g']:.1f} g, "
+        f"SOC {summary['soc_initial']:.4f} -> {summary['soc_final']:.4f} "
+        f"[{summary['soc_min']:.4f}, {summary['soc_max']:.4f}], {summary['duration_s']:.0f} s, "
+        f"wall {summary['wall_s']:.2f} s"
+    )
     return 0

@@ -4,10 +4,10 @@ State: battery SOC and engine speed. Control: next engine speed (a grid speed wi
 rate limit) and genset electric power (a grid level). Per transition: eq. (14) gives the
 battery power P_b = P_req - P_g, eq. (6) the next SOC, eq. (15) the generator and engine
 torques at the step's mean speed, eq. (16) the fuel. Infeasible transitions (envelopes,
-battery power) cost +inf; leaving the SOC window costs a steep linear penalty
-(``SOC_WINDOW_PENALTY_PER_SOC``, also beyond the edges of a local SOC grid) rather than +inf, and cost-to-go values are capped at
-``INFEASIBLE_COST``: with an interpolated cost-to-go, one +inf grid neighbour would otherwise
-poison every state next to it (the usual DPM boundary problem).
+battery power) cost +inf; leaving the SOC window (or a local SOC grid) costs a steep
+linear penalty (``SOC_WINDOW_PENALTY_PER_SOC``) rather than +inf, and cost-to-go values are
+capped at ``INFEASIBLE_COST``: with an interpolated cost-to-go, one +inf grid neighbour would
+otherwise poison every state next to it (the usual DPM boundary problem).
 
 Solved backward with the cost-to-go linearly interpolated over SOC (DPM style) and exact on
 the speed grid; this reaches the same optimum as the paper's forward recursion (eq. 7-9,
@@ -109,21 +109,26 @@ class DpEngine:
         self.powertrain = powertrain
         self.grid = grid
         self.dt_s = dt_s
-        self.speed_grid_rpm = np.linspace(lim.engine_speed_min_rpm, lim.engine_speed_max_rpm, grid.speed_points)
+        self.speed_grid_rpm = np.linspace(
+            lim.engine_speed_min_rpm, lim.engine_speed_max_rpm, grid.speed_points
+        )
         self.power_grid_w = np.linspace(0.0, powertrain.genset.power_max_w, grid.power_points)
         step_rpm = float(self.speed_grid_rpm[1] - self.speed_grid_rpm[0])
         self.max_offset = int(np.floor(lim.engine_speed_rate_max_rpm_per_s * dt_s / step_rpm + 1e-9))
         full = self.transitions_from(self.speed_grid_rpm)
         used = np.isfinite(full.fuel_g).any(axis=(0, 2))  # grid starts never need the off-grid margin
-        self.grid_transitions = Transitions(full.end_index[:, used], full.fuel_g[:, used],
-                                            full.generator_torque_nm[:, used])
+        self.grid_transitions = Transitions(
+            full.end_index[:, used], full.fuel_g[:, used], full.generator_torque_nm[:, used]
+        )
 
     def transitions_from(self, start_rpm: FloatArray) -> Transitions:
         """Eq. (15)-(16) for every start speed, reachable grid end speed and power level."""
         gs = self.powertrain.genset
         starts = np.atleast_1d(np.asarray(start_rpm, dtype=float))
         rate_max = self.powertrain.params.limits.engine_speed_rate_max_rpm_per_s
-        nearest = np.rint((starts - self.speed_grid_rpm[0]) / (self.speed_grid_rpm[1] - self.speed_grid_rpm[0]))
+        nearest = np.rint(
+            (starts - self.speed_grid_rpm[0]) / (self.speed_grid_rpm[1] - self.speed_grid_rpm[0])
+        )
         offsets = np.arange(-self.max_offset - 1, self.max_offset + 2)
         end_index = nearest.astype(np.int64)[:, None] + offsets[None, :]
         in_grid = (end_index >= 0) & (end_index < self.speed_grid_rpm.size)
@@ -132,15 +137,22 @@ class DpEngine:
         mean_rpm = 0.5 * (starts[:, None] + end_rpm)
         inertia_nm = RPM_TO_RADPS * gs.inertia_kgm2 * (end_rpm - starts[:, None]) / self.dt_s
         torque = gs.generator_torque_for_power_nm(mean_rpm.ravel(), self.power_grid_w).reshape(
-            *mean_rpm.shape, self.power_grid_w.size)
+            *mean_rpm.shape, self.power_grid_w.size
+        )
         engine_nm = torque + inertia_nm[..., None]
-        ok = (reachable[..., None]
-              & (torque <= gs.maps.generator_max_torque_nm(mean_rpm)[..., None] + 1e-9)
-              & (engine_nm <= gs.maps.engine_max_torque_nm(mean_rpm)[..., None] + 1e-9)
-              & (engine_nm >= -1e-9))
+        ok = (
+            reachable[..., None]
+            & (torque <= gs.maps.generator_max_torque_nm(mean_rpm)[..., None] + 1e-9)
+            & (engine_nm <= gs.maps.engine_max_torque_nm(mean_rpm)[..., None] + 1e-9)
+            & (engine_nm >= -1e-9)
+        )
         safe_torque = np.where(ok, torque, 0.0)
-        fuel = gs.fuel_rate_gps(np.broadcast_to(mean_rpm[..., None], torque.shape), np.where(ok, engine_nm, 0.0))
-        return Transitions(np.where(reachable, end_index, -1), np.where(ok, fuel * self.dt_s, np.inf), safe_torque)
+        fuel = gs.fuel_rate_gps(
+            np.broadcast_to(mean_rpm[..., None], torque.shape), np.where(ok, engine_nm, 0.0)
+        )
+        return Transitions(
+            np.where(reachable, end_index, -1), np.where(ok, fuel * self.dt_s, np.inf), safe_torque
+        )
 
     def battery_step(self, soc: FloatArray, p_req_w: float) -> FloatArray:
         """Eq. (14) + (6): next SOC for each SOC and power level, NaN where infeasible; shape (soc, powers).
@@ -170,11 +182,16 @@ class DpEngine:
         idx = np.clip(np.searchsorted(soc_grid, x) - 1, 0, soc_grid.size - 2)
         w = (x - soc_grid[idx]) / (soc_grid[idx + 1] - soc_grid[idx])
         lo = values[idx]
-        out = lo + w[..., None] * (values[idx + 1] - lo) + (SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))[..., None]
+        out = (
+            lo
+            + w[..., None] * (values[idx + 1] - lo)
+            + (SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))[..., None]
+        )
         return np.where(np.isnan(soc)[..., None], np.inf, out)
 
-    def _stage_values(self, values_next: FloatArray, soc_grid: FloatArray, p_req_w: float,
-                      cost: StageCost) -> FloatArray:
+    def _stage_values(
+        self, values_next: FloatArray, soc_grid: FloatArray, p_req_w: float, cost: StageCost
+    ) -> FloatArray:
         """One backward step (eq. 9/17): V_k(SOC_i, n_a) = min over (n_b, P_u) of L + V_{k+1}."""
         tr = self.grid_transitions
         soc_next = self.battery_step(soc_grid, p_req_w)  # (n_soc, n_pow)
@@ -186,8 +203,9 @@ class DpEngine:
         soc_cost = cost.w_soc_per_s * (soc_grid - cost.soc_target) ** 2 * self.dt_s
         return np.asarray(best + soc_cost[:, None], dtype=np.float64)
 
-    def backward(self, p_req_w: FloatArray, soc_grid: FloatArray, terminal: FloatArray,
-                 cost: StageCost | None = None) -> CostToGo:
+    def backward(
+        self, p_req_w: FloatArray, soc_grid: FloatArray, terminal: FloatArray, cost: StageCost | None = None
+    ) -> CostToGo:
         """Cost-to-go for stages 0..N given the demand of each stage and the terminal cost over SOC."""
         stage_cost = cost if cost is not None else StageCost()
         demand = np.asarray(p_req_w, dtype=float)
@@ -202,8 +220,9 @@ class DpEngine:
             values[k] = self._stage_values(values[k + 1], grid, float(demand[k]), stage_cost)
         return CostToGo(grid, values)
 
-    def rollout(self, ctg: CostToGo, p_req_w: FloatArray, soc: float, speed_rpm: float,
-                cost: StageCost | None = None) -> Rollout:
+    def rollout(
+        self, ctg: CostToGo, p_req_w: FloatArray, soc: float, speed_rpm: float, cost: StageCost | None = None
+    ) -> Rollout:
         """Apply ``decide`` stage after stage from the actual start state."""
         n = len(ctg.values) - 1
         socs, speeds = np.full(n + 1, np.nan), np.full(n + 1, np.nan)
@@ -217,21 +236,33 @@ class DpEngine:
             torque[k], power[k], fuel[k] = choice.generator_torque_nm, choice.p_gen_w, choice.fuel_g
         return Rollout(socs, speeds, torque, power, fuel, True)
 
-    def decide(self, values_next: FloatArray, soc_grid: FloatArray, p_req_w: float, soc: float,
-               speed_rpm: float, cost: StageCost | None = None) -> Choice | None:
+    def decide(
+        self,
+        values_next: FloatArray,
+        soc_grid: FloatArray,
+        p_req_w: float,
+        soc: float,
+        speed_rpm: float,
+        cost: StageCost | None = None,
+    ) -> Choice | None:
         """Best first control from the actual state (SOC and engine speed off the grid); None if infeasible."""
         stage_cost = cost if cost is not None else StageCost()
         on_grid = int(np.argmin(np.abs(self.speed_grid_rpm - speed_rpm)))
         if abs(self.speed_grid_rpm[on_grid] - speed_rpm) < 1e-6:
             g = self.grid_transitions
-            tr = Transitions(g.end_index[on_grid:on_grid + 1], g.fuel_g[on_grid:on_grid + 1],
-                             g.generator_torque_nm[on_grid:on_grid + 1])
+            tr = Transitions(
+                g.end_index[on_grid : on_grid + 1],
+                g.fuel_g[on_grid : on_grid + 1],
+                g.generator_torque_nm[on_grid : on_grid + 1],
+            )
         else:
             tr = self.transitions_from(np.array([speed_rpm]))
         soc_next = self.battery_step(np.array([soc]), p_req_w)[0]  # (n_pow,)
         v_next = self._interp_soc(values_next, soc_grid, soc_next)  # (n_pow, n_speed)
         end = tr.end_index[0]
-        q = stage_cost.w_fuel * tr.fuel_g[0] + np.where(end[:, None] >= 0, v_next[:, np.clip(end, 0, None)].T, np.inf)
+        q = stage_cost.w_fuel * tr.fuel_g[0] + np.where(
+            end[:, None] >= 0, v_next[:, np.clip(end, 0, None)].T, np.inf
+        )
         flat = int(np.argmin(q))
         if not q.flat[flat] < INFEASIBLE_COST:
             return None

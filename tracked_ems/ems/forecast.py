@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tracked_ems.model.params import VehicleParams
-from tracked_ems.model.vehicle import resistance_force_n, step_demand_w, steering_power_w
+from tracked_ems.model.vehicle import resistance_force_n, steering_power_w, step_demand_w
 
 FloatArray = NDArray[np.float64]
 

@@ -52,7 +52,7 @@ def soc_grid_with(soc_min: float, soc_max: float, points: int, node: float) -> F
     grid = np.linspace(soc_min, soc_max, points)
     grid = np.union1d(grid, [min(max(node, soc_min), soc_max)])
     keep = np.concatenate([[True], np.diff(grid) > 1e-9])
-    return grid[keep]
+    return np.asarray(grid[keep], dtype=np.float64)
 
 
 class GlobalDp:
@@ -60,12 +60,21 @@ class GlobalDp:
 
     name = "global_dp"
 
-    def __init__(self, powertrain: Powertrain, p_req_w: FloatArray, soc_final: float, dt_s: float = 1.0,
-                 grid: DpGrid | None = None, params: GlobalDpParams | None = None) -> None:
+    def __init__(
+        self,
+        powertrain: Powertrain,
+        p_req_w: FloatArray,
+        soc_final: float,
+        dt_s: float = 1.0,
+        grid: DpGrid | None = None,
+        params: GlobalDpParams | None = None,
+    ) -> None:
         self.params = params if params is not None else load_global_dp_params()
         lim = powertrain.params.limits
         if not lim.soc_min <= soc_final <= lim.soc_max:
-            raise ValueError(f"global DP: final SOC {soc_final} outside the window [{lim.soc_min}, {lim.soc_max}]")
+            raise ValueError(
+                f"global DP: final SOC {soc_final} outside the window [{lim.soc_min}, {lim.soc_max}]"
+            )
         self.engine = DpEngine(powertrain, grid if grid is not None else load_dp_grid(), dt_s)
         self.p_req_w = np.asarray(p_req_w, dtype=float)
         self.soc_final = soc_final
@@ -98,11 +107,16 @@ class GlobalDp:
     def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:
         k = min(int(round(inputs.t_s / dt_s)), self.p_req_w.size - 1)
         ctg = self.cost_to_go
-        choice = self.engine.decide(ctg.values[k + 1], ctg.soc_grid, float(self.p_req_w[k]), inputs.soc,
-                                    inputs.engine_speed_rpm)
+        choice = self.engine.decide(
+            ctg.values[k + 1], ctg.soc_grid, float(self.p_req_w[k]), inputs.soc, inputs.engine_speed_rpm
+        )
         if choice is None:
             gs = self.engine.powertrain.genset
             setpoint = gs.setpoint_for_power(inputs.engine_speed_rpm, gs.power_max_w, dt_s)
             return Decision(setpoint, Mode.BEST_EFFORT, gs.power_max_w, reason="no feasible DP control")
-        return Decision(GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm), Mode.MPC, choice.p_gen_w,
-                        cost_fuel_g=choice.fuel_g)
+        return Decision(
+            GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm),
+            Mode.MPC,
+            choice.p_gen_w,
+            cost_fuel_g=choice.fuel_g,
+        )

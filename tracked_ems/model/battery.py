@@ -28,20 +28,25 @@ def soc_rate_per_s(voc_v: ArrayLike, r_ohm: ArrayLike, p_batt_w: ArrayLike, capa
     disc = voc**2 - 4.0 * r * p
     if np.any(disc < 0):
         raise ValueError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p):.0f} W")
-    return -(voc - np.sqrt(disc)) / (2.0 * r * capacity_as)
+    return np.asarray(-(voc - np.sqrt(disc)) / (2.0 * r * capacity_as), dtype=np.float64)
 
 
-def soc_next(soc: ArrayLike, voc_v: ArrayLike, r_ohm: ArrayLike, p_batt_w: ArrayLike,
-             capacity_as: float, dt_s: float) -> FloatArray:
+def soc_next(
+    soc: ArrayLike, voc_v: ArrayLike, r_ohm: ArrayLike, p_batt_w: ArrayLike, capacity_as: float, dt_s: float
+) -> FloatArray:
     """Eq. (6): SOC(k+1) = SOC(k) + dt * eq. (5) at the step's start values."""
     return np.asarray(soc, dtype=float) + dt_s * soc_rate_per_s(voc_v, r_ohm, p_batt_w, capacity_as)
 
 
-def battery_power_from_dsoc_w(dsoc: ArrayLike, voc_v: ArrayLike, r_ohm: ArrayLike,
-                              capacity_as: float, dt_s: float) -> FloatArray:
+def battery_power_from_dsoc_w(
+    dsoc: ArrayLike, voc_v: ArrayLike, r_ohm: ArrayLike, capacity_as: float, dt_s: float
+) -> FloatArray:
     """Eq. (12): P_b = -Voc C_b dSOC - (C_b dSOC)^2 R, per second of step (current I = -C_b dSOC / dt)."""
     current_a = -capacity_as * np.asarray(dsoc, dtype=float) / dt_s
-    return np.asarray(voc_v, dtype=float) * current_a - current_a**2 * np.asarray(r_ohm, dtype=float)
+    return np.asarray(
+        np.asarray(voc_v, dtype=float) * current_a - current_a**2 * np.asarray(r_ohm, dtype=float),
+        dtype=np.float64,
+    )
 
 
 @dataclass(frozen=True)
@@ -56,21 +61,25 @@ class Battery:
 
     @classmethod
     def from_maps(cls, params: BatteryParams, maps: ComponentMaps) -> Battery:
-        return cls(params, maps.battery_soc, maps.battery_voc_v, maps.battery_r_dis_ohm, maps.battery_r_chg_ohm)
+        return cls(
+            params, maps.battery_soc, maps.battery_voc_v, maps.battery_r_dis_ohm, maps.battery_r_chg_ohm
+        )
 
     @property
     def capacity_as(self) -> float:
         return self.params.capacity_ah * SECONDS_PER_HOUR
 
     def voc_v(self, soc: ArrayLike) -> FloatArray:
-        return np.interp(np.asarray(soc, dtype=float), self.soc_table, self.voc_table_v)
+        return np.asarray(
+            np.interp(np.asarray(soc, dtype=float), self.soc_table, self.voc_table_v), dtype=np.float64
+        )
 
     def r_ohm(self, soc: ArrayLike, p_batt_w: ArrayLike) -> FloatArray:
         """Discharge resistance for P >= 0, charge resistance for P < 0."""
         s = np.asarray(soc, dtype=float)
         r_dis = np.interp(s, self.soc_table, self.r_dis_table_ohm)
         r_chg = np.interp(s, self.soc_table, self.r_chg_table_ohm)
-        return np.where(np.asarray(p_batt_w) >= 0.0, r_dis, r_chg)
+        return np.asarray(np.where(np.asarray(p_batt_w) >= 0.0, r_dis, r_chg), dtype=np.float64)
 
     def soc_next(self, soc: ArrayLike, p_batt_w: ArrayLike, dt_s: float) -> FloatArray:
         """Eq. (6) with this pack's Voc(SOC), R(SOC) and capacity."""

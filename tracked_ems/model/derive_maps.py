@@ -48,7 +48,9 @@ def _read(path: Path) -> dict[str, FloatArray]:
     return out
 
 
-def _grid(speed: FloatArray, torque: FloatArray, value: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _grid(
+    speed: FloatArray, torque: FloatArray, value: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Tidy (speed, torque, value) rows -> axes and a (n_speed, n_torque) table."""
     speeds = np.unique(speed)
     torques = np.unique(torque)
@@ -147,7 +149,9 @@ def _write(path: Path, header: Sequence[str], rows: Iterable[Sequence[float]], n
 
 
 def _tidy(speeds: FloatArray, torques: FloatArray, table: FloatArray) -> list[tuple[float, float, float]]:
-    return [(float(n), float(t), float(table[i, j])) for i, n in enumerate(speeds) for j, t in enumerate(torques)]
+    return [
+        (float(n), float(t), float(table[i, j])) for i, n in enumerate(speeds) for j, t in enumerate(torques)
+    ]
 
 
 def write_maps(data_dir: Path, out_dir: Path, params: PowertrainParams) -> None:
@@ -156,20 +160,49 @@ def write_maps(data_dir: Path, out_dir: Path, params: PowertrainParams) -> None:
     gen = derive_generator(data_dir, params)
     bat = derive_battery(data_dir, params)
     credit = "Data from ADVISOR (R) Software, NREL; derived by tracked_ems.model.derive_maps"
-    eng_note = [credit, params.engine.source,
-                f"speed x {params.engine.speed_scale}, torque x {params.engine.torque_scale}, "
-                "fuel x both; 0 N m column from a Willans-line fit of the 8 lowest-torque columns"]
-    gen_note = [credit, params.generator.source,
-                f"speed x {params.generator.speed_scale}, torque x {params.generator.torque_scale}"]
-    bat_note = [credit, params.battery.source,
-                f"pack: {params.battery.n_series} modules in series x {params.battery.n_parallel} strings"]
-    _write(out_dir / "engine_fuel_map.csv", ("speed_rpm", "torque_nm", "fuel_rate_gps"),
-           _tidy(eng["speed_rpm"], eng["torque_nm"], eng["fuel_rate_gps"]), eng_note)
-    _write(out_dir / "engine_max_torque.csv", ("speed_rpm", "torque_nm"),
-           zip(eng["max_speed_rpm"], eng["max_torque_nm"]), eng_note)
-    _write(out_dir / "generator_efficiency_map.csv", ("speed_rpm", "torque_nm", "efficiency"),
-           _tidy(gen["speed_rpm"], gen["torque_nm"], gen["efficiency"]), gen_note)
-    _write(out_dir / "generator_max_torque.csv", ("speed_rpm", "torque_nm"),
-           zip(gen["max_speed_rpm"], gen["max_torque_nm"]), gen_note)
-    _write(out_dir / "battery_rint.csv", ("soc", "voc_v", "r_dis_ohm", "r_chg_ohm"),
-           zip(bat["soc"], bat["voc_v"], bat["r_dis_ohm"], bat["r_chg_ohm"]), bat_note)
+    eng_note = [
+        credit,
+        params.engine.source,
+        f"speed x {params.engine.speed_scale}, torque x {params.engine.torque_scale}, "
+        "fuel x both; 0 N m column from a Willans-line fit of the 8 lowest-torque columns",
+    ]
+    gen_note = [
+        credit,
+        params.generator.source,
+        f"speed x {params.generator.speed_scale}, torque x {params.generator.torque_scale}",
+    ]
+    bat_note = [
+        credit,
+        params.battery.source,
+        f"pack: {params.battery.n_series} modules in series x {params.battery.n_parallel} strings",
+    ]
+    _write(
+        out_dir / "engine_fuel_map.csv",
+        ("speed_rpm", "torque_nm", "fuel_rate_gps"),
+        _tidy(eng["speed_rpm"], eng["torque_nm"], eng["fuel_rate_gps"]),
+        eng_note,
+    )
+    _write(
+        out_dir / "engine_max_torque.csv",
+        ("speed_rpm", "torque_nm"),
+        zip(eng["max_speed_rpm"], eng["max_torque_nm"]),
+        eng_note,
+    )
+    _write(
+        out_dir / "generator_efficiency_map.csv",
+        ("speed_rpm", "torque_nm", "efficiency"),
+        _tidy(gen["speed_rpm"], gen["torque_nm"], gen["efficiency"]),
+        gen_note,
+    )
+    _write(
+        out_dir / "generator_max_torque.csv",
+        ("speed_rpm", "torque_nm"),
+        zip(gen["max_speed_rpm"], gen["max_torque_nm"]),
+        gen_note,
+    )
+    _write(
+        out_dir / "battery_rint.csv",
+        ("soc", "voc_v", "r_dis_ohm", "r_chg_ohm"),
+        zip(bat["soc"], bat["voc_v"], bat["r_dis_ohm"], bat["r_chg_ohm"]),
+        bat_note,
+    )

@@ -15,16 +15,32 @@ def model_mapping(pt: Powertrain) -> dict[str, Any]:
     lim = p.limits
     return {
         "engine": {
-            "fuel_map": {"speed_rpm": fuel.speed_rpm, "torque_nm": fuel.torque_nm, "fuel_rate_gps": fuel.values},
-            "max_torque": {"speed_rpm": maps.engine_max_torque_nm.x, "torque_nm": maps.engine_max_torque_nm.y},
-            "idle": {"speed_rpm": lim.engine_speed_min_rpm,
-                     "fuel_rate_gps": float(pt.genset.fuel_rate_gps(lim.engine_speed_min_rpm, 0.0))},
+            "fuel_map": {
+                "speed_rpm": fuel.speed_rpm,
+                "torque_nm": fuel.torque_nm,
+                "fuel_rate_gps": fuel.values,
+            },
+            "max_torque": {
+                "speed_rpm": maps.engine_max_torque_nm.x,
+                "torque_nm": maps.engine_max_torque_nm.y,
+            },
+            "idle": {
+                "speed_rpm": lim.engine_speed_min_rpm,
+                "fuel_rate_gps": float(pt.genset.fuel_rate_gps(lim.engine_speed_min_rpm, 0.0)),
+            },
             "inertia_kgm2": p.engine.inertia_kgm2,
             "interpolation": "bilinear on the grid, inputs clamped to the grid, no extrapolation",
         },
         "generator": {
-            "efficiency_map": {"speed_rpm": eff.speed_rpm, "torque_nm": eff.torque_nm, "efficiency": eff.values},
-            "max_torque": {"speed_rpm": maps.generator_max_torque_nm.x, "torque_nm": maps.generator_max_torque_nm.y},
+            "efficiency_map": {
+                "speed_rpm": eff.speed_rpm,
+                "torque_nm": eff.torque_nm,
+                "efficiency": eff.values,
+            },
+            "max_torque": {
+                "speed_rpm": maps.generator_max_torque_nm.x,
+                "torque_nm": maps.generator_max_torque_nm.y,
+            },
             "inertia_kgm2": p.generator.inertia_kgm2,
             "power_max_w": p.generator.power_max_w,
             "shaft": "engine and generator on one shaft, 1:1",
@@ -47,10 +63,11 @@ def model_mapping(pt: Powertrain) -> dict[str, Any]:
         "limits": to_mapping(lim),
         "sources": {
             "engine": f"{p.engine.source}; speed x {p.engine.speed_scale}, torque x {p.engine.torque_scale}, "
-                      "fuel x both (bsfc preserved); 0 N m column: Willans-line intercept of the 8 lowest-torque columns",
-            "generator": f"{p.generator.source}; speed x {p.generator.speed_scale}, torque x {p.generator.torque_scale}",
+            "fuel x both (bsfc preserved); 0 N m column: Willans-line intercept of the 8 lowest-torque columns",
+            "generator": f"{p.generator.source}; speed x {p.generator.speed_scale}, "
+            f"torque x {p.generator.torque_scale}",
             "battery": f"{p.battery.source}; {p.battery.n_series} modules in series x {p.battery.n_parallel} strings, "
-                       f"{p.battery.capacity_ah} Ah",
+            f"{p.battery.capacity_ah} Ah",
             "credit": "Data from ADVISOR (R) Software, NREL",
         },
     }

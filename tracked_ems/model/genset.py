@@ -25,14 +25,22 @@ TORQUE_GRID_POINTS = 301
 
 def generator_power_w(speed_rpm: ArrayLike, torque_nm: ArrayLike, efficiency: ArrayLike) -> FloatArray:
     """Eq. (15c): electric output P_g = T_g n_g / 9.55 * eta_g (9.55 = 30/pi)."""
-    return np.asarray(torque_nm, dtype=float) * np.asarray(speed_rpm, dtype=float) * RPM_TO_RADPS * np.asarray(
-        efficiency, dtype=float)
+    result = (
+        np.asarray(torque_nm, dtype=float)
+        * np.asarray(speed_rpm, dtype=float)
+        * RPM_TO_RADPS
+        * np.asarray(efficiency, dtype=float)
+    )
+    return np.asarray(result, dtype=np.float64)
 
 
-def engine_torque_nm(generator_torque_nm: ArrayLike, speed_rate_rpm_per_s: ArrayLike, inertia_kgm2: float) -> FloatArray:
+def engine_torque_nm(
+    generator_torque_nm: ArrayLike, speed_rate_rpm_per_s: ArrayLike, inertia_kgm2: float
+) -> FloatArray:
     """Eq. (15b): T_e = T_g + (pi/30)(J_e + J_g) dn/dt."""
     return np.asarray(generator_torque_nm, dtype=float) + RPM_TO_RADPS * inertia_kgm2 * np.asarray(
-        speed_rate_rpm_per_s, dtype=float)
+        speed_rate_rpm_per_s, dtype=float
+    )
 
 
 @dataclass(frozen=True)
@@ -45,10 +53,14 @@ class OperatingLine:
     fuel_rate_gps: FloatArray
 
     def speed_for_power_rpm(self, power_w: ArrayLike) -> FloatArray:
-        return np.interp(np.asarray(power_w, dtype=float), self.power_w, self.speed_rpm)
+        return np.asarray(
+            np.interp(np.asarray(power_w, dtype=float), self.power_w, self.speed_rpm), dtype=np.float64
+        )
 
     def fuel_for_power_gps(self, power_w: ArrayLike) -> FloatArray:
-        return np.interp(np.asarray(power_w, dtype=float), self.power_w, self.fuel_rate_gps)
+        return np.asarray(
+            np.interp(np.asarray(power_w, dtype=float), self.power_w, self.fuel_rate_gps), dtype=np.float64
+        )
 
 
 @dataclass(frozen=True)
@@ -101,7 +113,9 @@ class Genset:
 
     def shaft_torque_max_nm(self, speed_rpm: ArrayLike) -> FloatArray:
         """Largest generator torque at steady speed: both machines' envelopes."""
-        return np.minimum(self.maps.engine_max_torque_nm(speed_rpm), self.maps.generator_max_torque_nm(speed_rpm))
+        return np.minimum(
+            self.maps.engine_max_torque_nm(speed_rpm), self.maps.generator_max_torque_nm(speed_rpm)
+        )
 
     def generator_torque_for_power_nm(self, speed_rpm: ArrayLike, power_w: ArrayLike) -> FloatArray:
         """Invert eq. (15c) at each speed for each power: table of shape speeds x powers.
@@ -127,7 +141,9 @@ class Genset:
         powers = np.linspace(0.0, self.power_max_w, 241)
         torque = self.generator_torque_for_power_nm(speeds, powers)
         feasible = torque <= self.shaft_torque_max_nm(speeds)[:, None]
-        fuel = np.where(feasible, self.fuel_rate_gps(speeds[:, None], np.where(feasible, torque, 0.0)), np.inf)
+        fuel = np.where(
+            feasible, self.fuel_rate_gps(speeds[:, None], np.where(feasible, torque, 0.0)), np.inf
+        )
         best = np.argmin(fuel, axis=0)
         cols = np.arange(powers.size)
         if not np.all(np.isfinite(fuel[best, cols])):
@@ -150,8 +166,14 @@ class Genset:
         torque = float(self.generator_torque_for_power_nm(mean, p)[0, 0])
         return GensetSetpoint(end, min(torque, float(self.shaft_torque_max_nm(mean))))
 
-    def step(self, speed_now_rpm: float, speed_cmd_rpm: float, generator_torque_cmd_nm: float, dt_s: float,
-             p_gen_max_w: float | None = None) -> GensetStep:
+    def step(
+        self,
+        speed_now_rpm: float,
+        speed_cmd_rpm: float,
+        generator_torque_cmd_nm: float,
+        dt_s: float,
+        p_gen_max_w: float | None = None,
+    ) -> GensetStep:
         """Follow a setpoint for one step within speed range, rate limit, envelopes and a power cap."""
         end = self.reachable_speed_rpm(speed_now_rpm, speed_cmd_rpm, dt_s)
         limited = abs(end - speed_cmd_rpm) > 1e-9
@@ -159,8 +181,11 @@ class Genset:
         rate = (end - speed_now_rpm) / dt_s
         inertia_nm = float(engine_torque_nm(0.0, rate, self.inertia_kgm2))
         t_cmd = max(generator_torque_cmd_nm, 0.0)
-        t_gen = min(t_cmd, float(self.maps.generator_max_torque_nm(mean)),
-                    float(self.maps.engine_max_torque_nm(mean)) - inertia_nm)
+        t_gen = min(
+            t_cmd,
+            float(self.maps.generator_max_torque_nm(mean)),
+            float(self.maps.engine_max_torque_nm(mean)) - inertia_nm,
+        )
         t_gen = max(t_gen, -inertia_nm, 0.0)  # a slowing shaft hands its energy to the generator
         cap = self.power_max_w if p_gen_max_w is None else min(self.power_max_w, max(p_gen_max_w, 0.0))
         p_gen = float(self.electric_power_w(mean, t_gen))
@@ -169,5 +194,6 @@ class Genset:
             p_gen = float(self.electric_power_w(mean, t_gen))
         limited = limited or abs(t_gen - t_cmd) > 1e-6
         t_eng = float(engine_torque_nm(t_gen, rate, self.inertia_kgm2))
-        return GensetStep(speed_now_rpm, end, mean, t_gen, t_eng, p_gen, float(self.fuel_rate_gps(mean, t_eng)),
-                          limited)
+        return GensetStep(
+            speed_now_rpm, end, mean, t_gen, t_eng, p_gen, float(self.fuel_rate_gps(mean, t_eng)), limited
+        )

@@ -54,7 +54,9 @@ class Map2D:
         speeds = np.unique(data["speed_rpm"])
         torques = np.unique(data["torque_nm"])
         table = np.full((speeds.size, torques.size), np.nan)
-        table[np.searchsorted(speeds, data["speed_rpm"]), np.searchsorted(torques, data["torque_nm"])] = data[value_key]
+        table[np.searchsorted(speeds, data["speed_rpm"]), np.searchsorted(torques, data["torque_nm"])] = data[
+            value_key
+        ]
         if np.isnan(table).any():
             raise ValueError(f"{value_key} map is not a full grid")
         return cls(speeds, torques, table)
@@ -68,7 +70,7 @@ class Curve:
     y: FloatArray
 
     def __call__(self, x: ArrayLike) -> FloatArray:
-        return np.interp(np.asarray(x, dtype=float), self.x, self.y)
+        return np.asarray(np.interp(np.asarray(x, dtype=float), self.x, self.y), dtype=np.float64)
 
 
 @dataclass(frozen=True)

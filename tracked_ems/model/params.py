@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from tracked_ems.config import load_params
 
@@ -90,7 +91,13 @@ class PowertrainParams:
             raise ValueError("limits: engine speed rate and genset power limits must be > 0")
         if not 0.0 < self.vehicle.eta_motor <= 1.0 or not 0.0 < self.vehicle.eta_transmission <= 1.0:
             raise ValueError("vehicle: efficiencies must be in (0, 1]")
-        for name in ("mass_kg", "g_mps2", "motor_power_max_w", "motor_regen_power_max_w", "motor_force_max_n"):
+        for name in (
+            "mass_kg",
+            "g_mps2",
+            "motor_power_max_w",
+            "motor_regen_power_max_w",
+            "motor_force_max_n",
+        ):
             if getattr(self.vehicle, name) <= 0:
                 raise ValueError(f"vehicle.{name} must be > 0")
         bat = self.battery
@@ -109,5 +116,7 @@ def load_powertrain_params(path: Path | None = None) -> PowertrainParams:
         "battery": BatteryParams,
         "limits": Limits,
     }
-    parts = {name: load_params(cls, "vehicle", section=name, path=path) for name, cls in sections.items()}
-    return PowertrainParams(**parts)  # type: ignore[arg-type]
+    parts: dict[str, Any] = {
+        name: load_params(cls, "vehicle", section=name, path=path) for name, cls in sections.items()
+    }
+    return PowertrainParams(**parts)

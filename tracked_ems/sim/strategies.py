@@ -25,17 +25,25 @@ ECMS_BISECTIONS = 12
 def run_rule(drive: Drive, powertrain: Powertrain) -> RunResult:
     """Power following on this step's demand from the plan (the 'planned' forecast)."""
     demand = PredictedDemand(drive, load_predictor("planned"), 1)
-    return run_drive(drive, PowerFollowingRule(powertrain.genset), demand, powertrain,
-                     charge_value_g_per_soc(powertrain))
+    return run_drive(
+        drive, PowerFollowingRule(powertrain.genset), demand, powertrain, charge_value_g_per_soc(powertrain)
+    )
 
 
-def run_mpc(drive: Drive, powertrain: Powertrain, predictor: str = "cnn_lstm", params: MpcParams | None = None,
-            ) -> RunResult:
+def run_mpc(
+    drive: Drive,
+    powertrain: Powertrain,
+    predictor: str = "cnn_lstm",
+    params: MpcParams | None = None,
+) -> RunResult:
     """MPC with a predictor's forecast (plan beyond the predictor's horizon) or the oracle."""
     mpc_params = params if params is not None else load_mpc_params()
     horizon = mpc_params.horizon_steps
-    source = (OracleDemand(drive, powertrain, horizon) if predictor == ORACLE
-              else PredictedDemand(drive, load_predictor(predictor), horizon))
+    source = (
+        OracleDemand(drive, powertrain, horizon)
+        if predictor == ORACLE
+        else PredictedDemand(drive, load_predictor(predictor), horizon)
+    )
     mpc = Mpc(powertrain, mpc_params, load_dp_grid(), drive.dt_s, name=f"mpc_{predictor}")
     result = run_drive(drive, mpc, source, powertrain, mpc.charge_value)
     result.extra.update({"predictor": predictor, "horizon_steps": horizon, "cost": mpc_params.cost})
@@ -47,8 +55,9 @@ def run_global_dp(drive: Drive, powertrain: Powertrain, soc_final: float | None 
     lim = powertrain.params.limits
     target = lim.soc_initial if soc_final is None else soc_final
     strategy = GlobalDp(powertrain, drive_demand_w(drive, powertrain), target, drive.dt_s, load_dp_grid())
-    result = run_drive(drive, strategy, OracleDemand(drive, powertrain, 1), powertrain,
-                       charge_value_g_per_soc(powertrain))
+    result = run_drive(
+        drive, strategy, OracleDemand(drive, powertrain, 1), powertrain, charge_value_g_per_soc(powertrain)
+    )
     result.extra.update({"soc_final_target": target, "dp_solve_s": strategy.solve_time_s})
     return result
 
@@ -75,12 +84,23 @@ def run_ecms(drive: Drive, powertrain: Powertrain) -> RunResult:
         else:
             hi = mid
     assert best is not None
-    best.extra.update({"equivalence_factor": best_factor, "equivalence_factor_tuned": "per scenario, for SOC_final = SOC_initial"})
+    best.extra.update(
+        {
+            "equivalence_factor": best_factor,
+            "equivalence_factor_tuned": "per scenario, for SOC_final = SOC_initial",
+        }
+    )
     return best
 
 
-def run_strategy(drive: Drive, name: str, powertrain: Powertrain, predictor: str = "cnn_lstm",
-                 horizon_steps: int | None = None, cost: str | None = None) -> RunResult:
+def run_strategy(
+    drive: Drive,
+    name: str,
+    powertrain: Powertrain,
+    predictor: str = "cnn_lstm",
+    horizon_steps: int | None = None,
+    cost: str | None = None,
+) -> RunResult:
     """Dispatch on a strategy name of the command line (``STRATEGIES``)."""
     if name == "rule":
         return run_rule(drive, powertrain)
