@@ -91,8 +91,8 @@ def path_geometry(x_m: ArrayLike, y_m: ArrayLike, closed: bool | None = None, no
     """Smoothed arc length, heading and curvature of a polyline.
 
     ``closed=None`` detects a loop when the ends are within 1.5 median segment lengths. ``noise_m``
-    is the expected point noise (standard deviation); the spline's RMS residual is set to it, so
-    0 interpolates. Raises ValueError for NaN/Inf, fewer than 2 distinct points or bad settings.
+    is the expected point noise (standard deviation per coordinate); the spline's residual is set
+    to match it, so 0 interpolates. Raises ValueError for NaN/Inf, fewer than 2 distinct points or bad settings.
     """
     if not (np.isfinite(noise_m) and noise_m >= 0.0):
         raise ValueError(f"path_geometry: noise_m must be finite and >= 0, got {noise_m!r}")
@@ -129,7 +129,7 @@ def _spline_geometry(x: FloatArray, y: FloatArray, index: IntArray, n_input: int
     u = np.concatenate(([0.0], np.cumsum(chord)))
     m = xs.size
     degree = min(_SPLINE_DEGREE, m - 1) if not closed else min(_SPLINE_DEGREE, n - 1)
-    smoothing = m * noise_m**2
+    smoothing = 2.0 * m * noise_m**2  # FITPACK sums squared x and y residuals: 2 sigma^2 per point
     tck, _ = splprep([xs, ys], u=u, s=smoothing, k=degree, per=1 if closed else 0, quiet=1)
     u_eval = u[:n] if closed else u
     dx, dy = splev(u_eval, tck, der=1)

@@ -1,0 +1,107 @@
+"""LocalPlanner: the window ahead, wrap-around on loops, stops, and smooth successive plans."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from planning_checks import PATHS_DIR, assert_within_limits, load_xy, violations
+
+from tracked_ems.planning.curvature import PathGeometry, path_geometry
+from tracked_ems.planning.local_planner import LocalPlanner, stops_from_dwell
+from tracked_ems.planning.params import PlannerParams
+from tracked_ems.planning.resample import state_at_time
+
+P = PlannerParams()
+
+
+def loop(radius: float = 100.0, spacing: float = 5.0) -> PathGeometry:
+    n = int(round(2 * np.pi * radius / spacing))
+    theta = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return path_geometry(radius * np.cos(theta), radius * np.sin(theta), noise_m=0.0)
+
+
+def straight(length: float = 500.0, spacing: float = 5.0) -> PathGeometry:
+    x = np.arange(0.0, length + 1e-9, spacing)
+    return path_geometry(x, np.zeros_like(x))
+
+
+def test_plan_starts_at_the_vehicle_and_covers_the_window() -> None:
+    prof = LocalPlanner(straight(), P).plan_from(123.4, 3.0, 0.2)
+    assert prof.s_m[0] == 123.4 and prof.v_mps[0] == 3.0 and prof.a0_mps2 == 0.2
+    assert prof.s_m[-1] == pytest.approx(123.4 + P.window_m)
+    assert np.max(np.diff(prof.s_m)) <= P.grid_spacing_m + 1e-9
+    assert not prof.ends_at_stop and prof.converged and prof.initial_speed_feasible
+
+
+def test_closed_loop_window_wraps_past_the_start_line() -> None:
+    g = loop()
+    prof = LocalPlanner(g, P).plan_from(g.length_m - 50.0, 4.0)
+    assert prof.s_m[-1] == pytest.approx(g.length_m + 150.0)
+    # Curvature of the circle everywhere, also past the wrap; v limited to sqrt(2 * 100) = 14.1 > v_max.
+    np.testing.assert_allclose(prof.curvature_1pm, 0.01, rtol=1e-3)
+    # A position given beyond one lap is the same place.
+    again = LocalPlanner(g, P).plan_from(2 * g.length_m - 50.0, 4.0)
+    np.testing.assert_allclose(again.v_mps, prof.v_mps)
+
+
+def test_open_path_ends_with_a_stop_at_its_end() -> None:
+    g = straight(300.0)
+    prof = LocalPlanner(g, P).plan_from(200.0, 6.0)
+    assert prof.ends_at_stop and prof.s_m[-1] == pytest.approx(300.0) and prof.v_mps[-1] == 0.0
+    assert_within_limits(violations(prof, P, 0.0, prof.curvature_1pm, tau_before=prof.tau_before_s))
+
+
+def test_next_stop_ends_the_plan_and_a_served_stop_is_skipped() -> None:
+    planner = LocalPlanner(straight(), P, stops_s_m=[150.0, 400.0])
+    prof = planner.plan_from(100.0, 5.0)
+    assert prof.ends_at_stop and prof.s_m[-1] == pytest.approx(150.0) and prof.v_mps[-1] == 0.0
+    standing = planner.plan_from(149.2, 0.0, stop_clearance_m=1.5)  # dwelt just short of the stop
+    assert standing.s_m[-1] == pytest.approx(349.2) and not standing.ends_at_stop
+    at_stop = planner.plan_from(150.0, 0.0)  # on the stop itself it counts as served
+    assert at_stop.s_m[-1] == pytest.approx(350.0) and not at_stop.ends_at_stop
+    at_end = planner.plan_from(500.0 - 0.005, 0.0)  # the end of an open path: nothing left to plan
+    assert at_end.n_points == 1 and at_end.v_mps[0] == 0.0 and at_end.ends_at_stop
+
+
+def test_stops_from_dwell_times_per_input_point() -> None:
+    g = straight(50.0, 5.0)  # 11 points
+    dwell = np.zeros(11)
+    dwell[[4, 8]] = [30.0, 5.0]
+    s, d = stops_from_dwell(g, dwell)
+    np.testing.assert_allclose(s, [20.0, 40.0], atol=1e-9)
+    np.testing.assert_allclose(d, [30.0, 5.0])
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"stops_s_m": [-1.0]}, "stops"), ({"stops_s_m": [1e6]}, "stops"), ({"v_max_mps": [1.0, 2.0]}, "v_max_mps"),
+])
+def test_bad_construction_raises(kwargs: dict[str, object], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        LocalPlanner(straight(), P, **kwargs)  # type: ignore[arg-type]
+
+
+def test_position_off_an_open_path_raises() -> None:
+    with pytest.raises(ValueError, match="off the path"):
+        LocalPlanner(straight(), P).plan_from(-5.0, 1.0)
+
+
+@pytest.mark.skipif(not PATHS_DIR.is_dir(), reason="shared data not present")
+def test_successive_plans_of_a_vehicle_following_them_agree() -> None:
+    x, y = load_xy(PATHS_DIR / "tumftm_norisring_centerline.csv")
+    g = path_geometry(x, y, noise_m=P.path_noise_m)
+    planner = LocalPlanner(g, P, stops_s_m=[1000.0])
+    s, v, a = 900.0, 0.0, 0.0
+    previous = None
+    worst = 0.0
+    for step in range(1200):  # 120 s at 10 Hz: from rest, through the stop at 1000 m, on around the track
+        prof = planner.plan_from(s, v, a, stop_clearance_m=1.0 if v == 0.0 and previous is not None else None)
+        assert prof.converged
+        assert prof.initial_speed_feasible, f"step {step}: {prof.message}"
+        if previous is not None and prof.n_points > 1 and previous.n_points > 1 and step > 10:
+            ahead = prof.s_m[prof.s_m < min(previous.s_m[-1], prof.s_m[0] + 50.0)]
+            worst = max(worst, float(np.max(np.abs(np.interp(ahead, previous.s_m, previous.v_mps)
+                                                    - np.interp(ahead, prof.s_m, prof.v_mps)))))
+        previous = prof
+        s, v, a = state_at_time(prof, 0.1) if prof.n_points > 1 else (s, 0.0, 0.0)
+    assert worst < 0.3  # m/s, over the next 50 m, between plans 0.1 s apart
+    assert s > 1200.0  # it stopped at 1000 m and drove on
