@@ -35,7 +35,7 @@ class TrainParams:
     """What the history-only models learn from, and the threads torch may use."""
 
     history_models_use_cycles: bool = False  # add the road-cycle windows to markov/mlp training
-    torch_threads: int = 2
+    torch_threads: int = 1  # a model this small trains fastest on one thread
     sample_seed: int = 0
 
 
