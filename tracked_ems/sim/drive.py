@@ -89,6 +89,23 @@ def _check_plan(plan_speeds_mps: ArrayLike, horizon_steps: int) -> FloatArray:
     return plan[:horizon_steps]
 
 
+@dataclass(frozen=True)
+class LocalPath:
+    """The local path an autonomy stack hands the speed planner: the scenario's points around the vehicle.
+
+    When ``ends_at_stop`` its last point is where the vehicle must stop (the next stop, the end of
+    the route, or the vehicle itself while it dwells); otherwise the path just ends ``ahead_m``
+    ahead of the vehicle. ``v_max_mps`` are the scenario's speed limits per point (None: none).
+    """
+
+    x_m: FloatArray
+    y_m: FloatArray
+    v_max_mps: FloatArray | None
+    s_start_m: float  # route distance of the first point
+    s_end_m: float  # route distance of the last point
+    ends_at_stop: bool
+
+
 class PathDriver:
     """Drives a path scenario: local replanning towards the next stop, lagging tracking, dwell at stops."""
 
@@ -275,6 +292,64 @@ class PathDriver:
             int(math.ceil((self.route_length_m / max(slow, 0.1) + float(self.dwell_s.sum())) / self.dt_s))
             + 100
         )
+
+    def pose_at(self, s_m: float) -> tuple[float, float, float]:
+        """Position (x, y) and heading on the smoothed path at route distance ``s_m`` (laps unwrapped)."""
+        g = self.geometry
+        s = min(max(float(s_m), 0.0), self.route_length_m)
+        s_lap = s - g.length_m * min(int(s // g.length_m), self.laps - 1) if g.closed else s
+        s_pts, x, y, heading = g.s_m, g.x_m, g.y_m, np.unwrap(g.heading_rad)
+        if g.closed:  # the closing segment back to point 0
+            s_pts = np.append(s_pts, g.length_m)
+            x, y = np.append(x, x[0]), np.append(y, y[0])
+            turns = round((heading[-1] - heading[0]) / (2.0 * np.pi))
+            heading = np.append(heading, heading[0] + 2.0 * np.pi * turns)
+        return (float(np.interp(s_lap, s_pts, x)), float(np.interp(s_lap, s_pts, y)),
+                float(np.interp(s_lap, s_pts, heading)))
+
+    def local_path(self, state: DriveState, ahead_m: float, behind_m: float = 0.0) -> LocalPath:
+        """The scenario's points from ``behind_m`` behind the vehicle to the next stop or ``ahead_m`` ahead.
+
+        While the vehicle dwells (or is done) the path ends at the vehicle, so a planner that stops
+        at the end of its path plans to stand; the next stop appears once the dwell is over.
+        """
+        if not ahead_m > 0.0 or behind_m < 0.0:
+            raise ValueError(f"local_path: need ahead_m > 0 and behind_m >= 0, got {ahead_m}, {behind_m}")
+        g = self.geometry
+        n = g.n_points
+        offsets = g.length_m * np.arange(self.laps)
+        s_route = (g.s_m[None, :] + offsets[:, None]).ravel()
+        point = np.tile(np.arange(n), self.laps)
+        if g.closed:  # the route ends back at point 0
+            s_route, point = np.append(s_route, self.route_length_m), np.append(point, 0)
+        if state.done or state.dwell_left_s > 0.0:
+            end, at_stop = state.s_m, True
+        else:
+            stop = float(self.stops_m[state.stop_index])
+            end, at_stop = min(stop, state.s_m + ahead_m), stop <= state.s_m + ahead_m
+        end = min(max(end, 0.0), self.route_length_m)
+        start = max(min(state.s_m - behind_m, end), 0.0)
+        tol = self.planner_params.min_segment_m
+        hi = max(int(np.searchsorted(s_route, end + tol, side="right")), 1)  # points up to the end
+        lo = min(int(np.searchsorted(s_route, start - tol, side="left")), hi - 1)
+        if hi - lo < 2 and end - float(s_route[hi - 1]) <= tol:
+            lo = max(hi - 2, 0)  # two distinct points at least
+        chosen = np.arange(lo, hi)
+        first = lo
+        raw = g.input_index[point[chosen]]
+        x, y = self.scenario.x_m[raw], self.scenario.y_m[raw]
+        v_max = None
+        if self.scenario.v_max_mps is not None:
+            v_max = g.per_point(self.scenario.v_max_mps, "v_max_mps")[point[chosen]]
+        last = float(s_route[chosen[-1]])
+        if end - last > tol or chosen.size < 2:  # the end lies between points: add it
+            x_end, y_end, _ = self.pose_at(end)
+            x, y = np.append(x, x_end), np.append(y, y_end)
+            if v_max is not None:
+                v_max = np.append(v_max, v_max[-1])
+            last = end
+        return LocalPath(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64), v_max,
+                         float(s_route[first]), last, at_stop)
 
 
 class TraceDriver:
