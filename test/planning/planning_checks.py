@@ -29,7 +29,7 @@ def violations(profile: SpeedProfile, params: PlannerParams, a0: float, curvatur
     ds = np.diff(s)
     acc = np.diff(v**2) / (2.0 * ds)
     tau = 2.0 * ds / (v[:-1] + v[1:])
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         v_curve = np.maximum(np.sqrt(params.a_lat_max_mps2 / np.abs(curvature)), params.v_min_curve_mps)
     v_lim = np.minimum(v_curve, params.v_max_mps)
     if v_cap is not None:

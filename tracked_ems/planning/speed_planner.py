@@ -80,7 +80,7 @@ def lateral_speed_limit_mps(curvature_1pm: ArrayLike, a_lat_max_mps2: float,
                             v_min_curve_mps: float = 0.0) -> FloatArray:
     """Eq. (1), curve part: sqrt(a_lat_max / |kappa|), infinite on straights, floored at v_min_curve."""
     kappa = np.abs(np.asarray(curvature_1pm, dtype=np.float64))
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         v_curve = np.sqrt(a_lat_max_mps2 / kappa)
     return np.maximum(v_curve, v_min_curve_mps)
 
