@@ -20,3 +20,14 @@ ems:
       coarse_soc_points: 21               # first pass, over [soc_min, soc_max]
       band_margin_soc: 0.01               # margin around the first pass's SOC band
       terminal_penalty_g_per_soc: 200000.0  # |SOC_N - SOC_final| penalty, ~40x the fuel value of charge
+    supervisor:               # tracked_ems.ems.supervisor.SupervisorParams: the EMS fallbacks
+      control_period_s: 1.0               # one decision per period (= the plant / MPC step dt)
+      forecast_timeout_periods: 2.0       # forecast older than this (or malformed): power-following rule
+      state_timeout_periods: 2.0          # odometry / battery / genset older than this: hold the last safe setpoint
+      hold_periods: 3.0                   # then ramp to safe idle
+      idle_torque_ramp_nm_per_s: 50.0     # safe idle: generator torque ramp-down
+      solve_budget_s: 0.25                # MPC solve slower than this: flagged best effort
+    node:                     # tracked_ems.nodes.common.NodeTiming: the ems node's waits (wall clock)
+      input_wait_s: 0.3                   # wait this long for the period's forecast, then decide without it
+      startup_wait_s: 30.0                # the same before the first forecast (discovery, model loading)
+      diagnostics_period_s: 1.0
