@@ -6,10 +6,10 @@ driver:
   tracking_time_constant_s: 1.2      # first-order lag of the speed loop
   feedforward_gain: 0.6              # share of the planned acceleration applied as feed-forward
   integral_gain_per_s2: 0.15         # integral action on the speed error (removes steady slope/terrain error)
-  integral_limit_mps2: 0.6           # anti-windup bound of the integral term
+  integral_limit_mps2: 1.0           # anti-windup bound of the integral term
   accel_max_mps2: 1.5                # motion-controller acceleration limit (the vehicle's traction limit also applies)
   decel_max_mps2: 2.5                # motion-controller deceleration limit
-  disturbance_gain: 1.0              # share of the terrain/slope force not in the controller's feed-forward
+  disturbance_gain: 0.4              # share of the terrain/slope force not in the feed-forward (pitch sensor covers the rest)
   terrain_resistance_variation: 0.2  # relative std of the rolling-resistance coefficient along the path
   terrain_correlation_m: 40.0        # typical length of a terrain patch
   accel_noise_mps2: 0.08             # std of the tracking noise (position-correlated)

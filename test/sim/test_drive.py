@@ -146,3 +146,11 @@ def test_terrain_varies_rolling_resistance_along_the_path() -> None:
     drive = drive_scenario(straight(), seed=0)
     assert np.std(drive.rolling_resistance) > 0.003
     assert abs(np.mean(drive.rolling_resistance) - 0.06) < 0.02
+
+
+def test_hill_start_on_a_steep_climb_reaches_the_end() -> None:
+    base = straight(300.0, stops={30: 5.0})
+    climb = replace(base, grade_rad=np.full(base.n_points, 0.15))  # 15 %: more than accel_max of extra force
+    drive = drive_scenario(climb, seed=0, driver_params=CALM)
+    assert drive.s_m[-1] == pytest.approx(300.0, abs=CALM.stop_tolerance_m + 1.0)
+    assert drive.v_mps[-1] == 0.0

@@ -61,7 +61,7 @@ def test_constant_reference_is_held_on_flat_ground() -> None:
 
 
 def test_uphill_slows_the_vehicle_below_the_plan() -> None:
-    params = replace(QUIET, integral_gain_per_s2=0.15)
+    params = replace(QUIET, integral_gain_per_s2=0.15, disturbance_gain=1.0)
     terrain = flat_terrain(params, grade_rad=0.05)
     v, s, integral = 5.0, 0.0, 0.0
     speeds = []

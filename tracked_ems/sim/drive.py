@@ -261,7 +261,8 @@ class PathDriver:
         v_end, s_end = result.v_end_mps, result.s_end_m
         stop = float(self.stops_m[state.stop_index])
         index, dwell, done = state.stop_index, 0.0, False
-        if s_end >= stop - p.stop_tolerance_m and v_end <= p.stop_speed_mps:
+        arrived = s_end >= stop - p.stop_tolerance_m and v_end <= p.stop_speed_mps
+        if arrived:
             v_end = 0.0  # arrived: brakes on
             s_end = state.s_m + 0.5 * state.v_mps * dt
             dwell = math.ceil(float(self.dwell_s[index]) / dt - 1e-9) * dt  # whole steps
@@ -278,7 +279,7 @@ class PathDriver:
             v_mps=v_end,
             a_mps2=(v_end - state.v_mps) / dt,
             plan_a_mps2=0.0 if v_end == 0.0 else plan_a,
-            integral_mps2=0.0 if v_end == 0.0 else result.integral_mps2,
+            integral_mps2=0.0 if arrived else result.integral_mps2,  # kept from rest: a hill start needs it
             dwell_left_s=dwell,
             stop_index=index,
             done=done,

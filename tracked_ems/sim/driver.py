@@ -37,10 +37,10 @@ class DriverParams:
     tracking_time_constant_s: float = 1.2
     feedforward_gain: float = 0.6
     integral_gain_per_s2: float = 0.15
-    integral_limit_mps2: float = 0.6
+    integral_limit_mps2: float = 1.0
     accel_max_mps2: float = 1.5
     decel_max_mps2: float = 2.5
-    disturbance_gain: float = 1.0
+    disturbance_gain: float = 0.4
     terrain_resistance_variation: float = 0.2
     terrain_correlation_m: float = 40.0
     accel_noise_mps2: float = 0.08
@@ -217,7 +217,9 @@ def track_speed(
             continue
         err = ref - v
         integral = min(max(integral + ki * err * h, -lim), lim)
-        a_cmd = min(max(ff * a_ref + err / tau + integral, -params.decel_max_mps2), params.accel_max_mps2)
+        # the accel limits bound the tracking command; the integral (disturbance estimate) adds to it,
+        # so a steep climb that needs more than accel_max of extra force can still be driven
+        a_cmd = min(max(ff * a_ref + err / tau, -params.decel_max_mps2), params.accel_max_mps2) + integral
         # what the controller's feed-forward does not know: terrain patches and the slope
         extra_rolling = float(terrain.rolling_resistance[i] - terrain.rolling_nominal[i])
         grade = float(terrain.grade_rad[i]) if grade_rad is None else grade_rad
