@@ -1,9 +1,11 @@
 """From a velocity forecast to the demand forecast the EMS optimises over (eq. 13 per step).
 
-The EMS does not see grade or ground resistance directly. It estimates, from the last
-step's measured bus demand, the combined resistance coefficient f + sin(theta) (both
-multiply m g in eq. 13) and the path curvature (yaw rate / speed), and holds them over
-the horizon. The live EMS node and the offline loop use the same functions.
+The EMS does not measure ground resistance. It estimates, from the last step's measured
+bus demand, the combined coefficient f + sin(theta) (both multiply m g in eq. 13) and the
+curvature (yaw rate / speed). With a preview of the path ahead (grade and curvature along
+arc length: the planner's profile carries them) the forecast uses the grade and curvature
+at the predicted positions and holds only the ground resistance f; without one it holds
+f + sin(theta) and the curvature. The live EMS node and the offline loop use the same functions.
 """
 
 from __future__ import annotations
@@ -47,8 +49,39 @@ def estimate_road(p_req_w: float, v_start_mps: float, v_end_mps: float, dt_s: fl
     return RoadEstimate(min(max(coefficient, lo), hi), yaw_rate_radps / v_mean)
 
 
+@dataclass(frozen=True)
+class RoadPreview:
+    """Grade and curvature along the path ahead, by arc length (nominal map values)."""
+
+    s_m: FloatArray
+    grade_rad: FloatArray
+    curvature_1pm: FloatArray
+
+    def __post_init__(self) -> None:
+        if self.s_m.size < 2 or np.any(np.diff(self.s_m) <= 0):
+            raise ValueError("road preview: s_m needs >= 2 strictly increasing values")
+        if not (self.grade_rad.shape == self.curvature_1pm.shape == self.s_m.shape):
+            raise ValueError("road preview: s_m, grade_rad and curvature_1pm must have the same length")
+
+    def at(self, s_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        s = np.asarray(s_m, dtype=float)
+        return np.interp(s, self.s_m, self.grade_rad), np.interp(s, self.s_m, self.curvature_1pm)
+
+
 def demand_forecast_w(v_now_mps: float, v_forecast_mps: ArrayLike, dt_s: float, road: RoadEstimate,
-                      params: VehicleParams) -> FloatArray:
-    """Eq. (13) for each forecast step [t_k, t_k+1): speeds v_now, v_1, ..., v_H -> H demands."""
+                      params: VehicleParams, preview: RoadPreview | None = None, s_now_m: float = 0.0,
+                      ) -> FloatArray:
+    """Eq. (13) for each forecast step [t_k, t_k+1): speeds v_now, v_1, ..., v_H -> H demands.
+
+    With ``preview``: grade and curvature at each step's mid position (s_now + distance so far);
+    the ground resistance is the estimate minus the grade of the step just driven.
+    """
     v = np.concatenate([[v_now_mps], np.asarray(v_forecast_mps, dtype=float)])
-    return step_demand_w(v[:-1], v[1:], dt_s, 0.0, road.curvature_1pm, road.resistance_coefficient, params)
+    if preview is None:
+        return step_demand_w(v[:-1], v[1:], dt_s, 0.0, road.curvature_1pm, road.resistance_coefficient, params)
+    distance = np.concatenate([[0.0], np.cumsum(0.5 * (v[:-1] + v[1:]) * dt_s)])
+    mid = s_now_m + 0.5 * (distance[:-1] + distance[1:])
+    grade, curvature = preview.at(mid)
+    last_grade, _ = preview.at(s_now_m - 0.5 * v_now_mps * dt_s)
+    rolling = road.resistance_coefficient - float(np.sin(last_grade))
+    return step_demand_w(v[:-1], v[1:], dt_s, grade, curvature, rolling, params)

@@ -33,7 +33,7 @@ class DemandSource(Protocol):
     horizon_steps: int
 
     def demand_w(self, k: int, v_now_mps: float, road: RoadEstimate, powertrain: Powertrain,
-                 dt_s: float) -> FloatArray: ...
+                 dt_s: float, s_now_m: float = 0.0) -> FloatArray: ...
 
 
 def drive_demand_w(drive: Drive, powertrain: Powertrain) -> FloatArray:
@@ -50,7 +50,7 @@ class OracleDemand:
         self._padded = np.concatenate([drive_demand_w(drive, powertrain), np.zeros(horizon_steps)])
 
     def demand_w(self, k: int, v_now_mps: float, road: RoadEstimate, powertrain: Powertrain,
-                 dt_s: float) -> FloatArray:
+                 dt_s: float, s_now_m: float = 0.0) -> FloatArray:
         return self._padded[k:k + self.horizon_steps]
 
 
@@ -71,10 +71,12 @@ class PredictedDemand:
         plan = drive.plan_mps[:, :n_pred] if predictor.uses_plan or drive.horizon_steps >= n_pred else None
         speeds = predictor.predict_batch(history, plan)
         self.speeds_mps = np.concatenate([speeds, drive.plan_mps[:, n_pred:horizon_steps]], axis=1)[:, :horizon_steps]
+        self.preview = drive.preview
 
     def demand_w(self, k: int, v_now_mps: float, road: RoadEstimate, powertrain: Powertrain,
-                 dt_s: float) -> FloatArray:
-        return demand_forecast_w(v_now_mps, self.speeds_mps[k], dt_s, road, powertrain.params.vehicle)
+                 dt_s: float, s_now_m: float = 0.0) -> FloatArray:
+        return demand_forecast_w(v_now_mps, self.speeds_mps[k], dt_s, road, powertrain.params.vehicle,
+                                 self.preview, s_now_m)
 
 
 @dataclass
@@ -147,7 +149,7 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
     modes: list[Mode] = []
     solve: list[float] = []
     for k in range(drive.n_steps):
-        forecast = demand.demand_w(k, state.v_mps, road, powertrain, dt)
+        forecast = demand.demand_w(k, state.v_mps, road, powertrain, dt, state.distance_m)
         tick = time.perf_counter()
         decision = strategy.decide(EmsInputs(state.t_s, state.soc, state.engine_speed_rpm, forecast), dt)
         solve.append(time.perf_counter() - tick)

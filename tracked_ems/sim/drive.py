@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tracked_ems.ems.forecast import RoadPreview
 from tracked_ems.model.params import VehicleParams, load_powertrain_params
 from tracked_ems.planning.curvature import path_geometry
 from tracked_ems.planning.local_planner import LocalPlanner, stops_from_dwell
@@ -29,6 +30,7 @@ from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.resample import speed_at_times
 from tracked_ems.planning.speed_planner import SpeedProfile
 from tracked_ems.sim.driver import (
+    TERRAIN_SPACING_M,
     DriverParams,
     DriveState,
     Terrain,
@@ -57,6 +59,7 @@ class Drive:
     yaw_rate_radps: FloatArray  # (N,) v * kappa, mean over the step
     curvature_1pm: FloatArray  # (N,)
     plan_mps: FloatArray  # (N, H_p): planned speeds at t_k + dt ... t_k + H_p dt, known at step k
+    preview: RoadPreview | None = None  # nominal grade and curvature along the route (paths only)
 
     @property
     def n_steps(self) -> int:
@@ -305,8 +308,11 @@ class PathDriver:
             x, y = np.append(x, x[0]), np.append(y, y[0])
             turns = round((heading[-1] - heading[0]) / (2.0 * np.pi))
             heading = np.append(heading, heading[0] + 2.0 * np.pi * turns)
-        return (float(np.interp(s_lap, s_pts, x)), float(np.interp(s_lap, s_pts, y)),
-                float(np.interp(s_lap, s_pts, heading)))
+        return (
+            float(np.interp(s_lap, s_pts, x)),
+            float(np.interp(s_lap, s_pts, y)),
+            float(np.interp(s_lap, s_pts, heading)),
+        )
 
     def local_path(self, state: DriveState, ahead_m: float, behind_m: float = 0.0) -> LocalPath:
         """The scenario's points from ``behind_m`` behind the vehicle to the next stop or ``ahead_m`` ahead.
@@ -349,8 +355,14 @@ class PathDriver:
             if v_max is not None:
                 v_max = np.append(v_max, v_max[-1])
             last = end
-        return LocalPath(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64), v_max,
-                         float(s_route[first]), last, at_stop)
+        return LocalPath(
+            np.asarray(x, dtype=np.float64),
+            np.asarray(y, dtype=np.float64),
+            v_max,
+            float(s_route[first]),
+            last,
+            at_stop,
+        )
 
 
 class TraceDriver:
@@ -484,4 +496,11 @@ def drive_scenario(
         yaw_rate_radps=np.array([s.yaw_rate_radps for s in after]),
         curvature_1pm=np.array([s.curvature_1pm for s in after]),
         plan_mps=np.array(plans).reshape(len(plans), horizon_steps),
+        preview=route_preview(driver.terrain) if isinstance(driver, PathDriver) else None,
     )
+
+
+def route_preview(terrain: Terrain) -> RoadPreview:
+    """What the EMS may know of the route ahead: the map's grade and the path's curvature."""
+    s = TERRAIN_SPACING_M * np.arange(terrain.grade_rad.size, dtype=np.float64)
+    return RoadPreview(s, terrain.grade_rad, terrain.curvature_1pm)
