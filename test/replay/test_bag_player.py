@@ -10,7 +10,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 
 from tracked_ems.bags.player import Playback, PlaybackOptions, TopicQos
 from tracked_ems.bags.reader import BagReader
-from tracked_ems.bags.topics import INPUT_TOPICS
+from tracked_ems.bags.topics import REQUIRED_INPUT_TOPICS
 
 pytestmark = pytest.mark.replay
 
@@ -30,7 +30,7 @@ def test_whole_bag_at_rate_10(reader: BagReader) -> None:
     assert pb.bag_time_ns(0.2) == 7 * NS
     assert pb.bag_time_ns(-1.0) == pb.start_ns and pb.bag_time_ns(1e6) == pb.end_ns
     msgs = list(pb.messages())
-    assert {m.topic for m in msgs} == set(INPUT_TOPICS)  # the recorded setpoints are not played
+    assert {m.topic for m in msgs} == set(REQUIRED_INPUT_TOPICS)  # the recorded setpoints are not played
     assert len(msgs) == 200 + 100 + 100 + 10
     assert [m.time_ns for m in msgs] == sorted(m.time_ns for m in msgs)
 

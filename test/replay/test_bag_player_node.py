@@ -14,7 +14,7 @@ from bag_samples import NS, write_input_bag
 from helpers import Proc
 
 from tracked_ems.bags.reader import BagReader
-from tracked_ems.bags.topics import CLOCK_TOPIC, INPUT_TOPICS
+from tracked_ems.bags.topics import CLOCK_TOPIC, REQUIRED_INPUT_TOPICS
 
 pytestmark = [pytest.mark.integration, pytest.mark.replay]
 
@@ -38,37 +38,21 @@ def same_payload(received: bytes, sent: bytes) -> bool:
 
 
 def play_and_record(
-    start_proc: Callable[..., Proc], bag: Path, out: Path, topics: tuple[str, ...], *player_params: str
+    start_proc: Callable[..., Proc], bag: Path, out: Path, topics: tuple[str, ...] | None, *player_params: str
 ) -> Proc:
-    record = [*topics, CLOCK_TOPIC]
+    """Play ``topics`` (None: the player's default) into a recorder of those topics + /clock."""
+    record = [*(topics or REQUIRED_INPUT_TOPICS), CLOCK_TOPIC]
     rec = start_proc(
-        [
-            "-m",
-            "tracked_ems.nodes.bag_recorder_node",
-            "--ros-args",
-            "-p",
-            f"output:={out}",
-            "-p",
-            f"topics:=[{','.join(record)}]",
-        ],
-        python=True,
-        name="recorder",
-    )
+        ["-m", "tracked_ems.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={out}",
+         "-p", f"topics:=[{','.join(record)}]"],
+        python=True, name="recorder",
+    )  # fmt: skip
     rec.wait_for_output(r"recording to", timeout_s=30)
+    chosen = ["-p", f"topics:=[{','.join(topics)}]"] if topics else []
     player = start_proc(
-        [
-            "-m",
-            "tracked_ems.nodes.bag_player_node",
-            "--ros-args",
-            "-p",
-            f"bag:={bag}",
-            "-p",
-            f"topics:=[{','.join(topics)}]",
-            *player_params,
-        ],
-        python=True,
-        name="player",
-    )
+        ["-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}", *chosen, *player_params],
+        python=True, name="player",
+    )  # fmt: skip
     assert player.wait(timeout_s=60) == 0, player.tail()
     rec.send_signal(signal.SIGINT)
     assert rec.wait(timeout_s=30) == 0, rec.tail()
@@ -79,12 +63,12 @@ def test_plays_every_input_message_at_the_rate(
     start_proc: Callable[..., Proc], source_bag: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "replayed"
-    player = play_and_record(start_proc, source_bag, out, INPUT_TOPICS, "-p", f"rate:={RATE}")
+    player = play_and_record(start_proc, source_bag, out, None, "-p", f"rate:={RATE}")  # default: the inputs
     assert re.search(r"played 410 messages", player.output()), player.tail()
 
     original = BagReader(source_bag)
     replayed = BagReader(out)
-    for topic in INPUT_TOPICS:
+    for topic in REQUIRED_INPUT_TOPICS:
         sent = [m.data for m in original.raw_messages([topic])]
         got = [m.data for m in replayed.raw_messages([topic])]
         assert len(got) == len(sent), f"{topic}: {len(got)} of {len(sent)} messages"
@@ -99,7 +83,7 @@ def test_plays_every_input_message_at_the_rate(
     clock = [msg.clock.sec * NS + msg.clock.nanosec for _, _, msg in replayed.messages([CLOCK_TOPIC])]
     assert clock == sorted(set(clock)), "/clock must increase"
     assert clock[0] >= original.start_ns and clock[-1] == original.end_ns
-    times = {m.time_ns for m in original.raw_messages(list(INPUT_TOPICS))}
+    times = {m.time_ns for m in original.raw_messages(list(REQUIRED_INPUT_TOPICS))}
     assert times <= set(clock)  # /clock steps to each message's time before sending it
 
 

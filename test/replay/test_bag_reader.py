@@ -13,11 +13,11 @@ from bag_samples import NS, battery, input_messages, odom, write_bag, write_inpu
 
 from tracked_ems.bags.reader import MAGIC, BagReader, read_messages
 from tracked_ems.bags.recorder import BagWriter
-from tracked_ems.bags.topics import GRAPH_TOPICS, INPUT_TOPICS
+from tracked_ems.bags.topics import GRAPH_TOPICS, REQUIRED_INPUT_TOPICS
 
 pytestmark = pytest.mark.replay
 
-INPUTS = {t: GRAPH_TOPICS[t] for t in INPUT_TOPICS}
+INPUTS = {t: GRAPH_TOPICS[t] for t in REQUIRED_INPUT_TOPICS}
 
 
 @pytest.fixture(scope="module")

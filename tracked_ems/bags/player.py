@@ -16,15 +16,16 @@ from dataclasses import dataclass
 from rosbags.interfaces import Qos, QosDurability, QosReliability
 
 from tracked_ems.bags.reader import BagReader, RawMessage
-from tracked_ems.bags.topics import INPUT_TOPICS
+from tracked_ems.bags.topics import INPUT_TOPICS, OPTIONAL_INPUT_TOPICS
 
 NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)
 class PlaybackOptions:
-    """What to play: ``topics``; the window ``[start_offset_s, end_offset_s)`` in seconds
-    from the bag's first message (``end_offset_s`` None = to the end); ``rate`` (×)."""
+    """What to play: ``topics`` (optional inputs the bag lacks are skipped); the window
+    ``[start_offset_s, end_offset_s)`` in seconds from the bag's first message
+    (``end_offset_s`` None = to the end); ``rate`` (×)."""
 
     topics: tuple[str, ...] = INPUT_TOPICS
     start_offset_s: float = 0.0
@@ -68,7 +69,8 @@ class Playback:
         self.reader = reader
         self.options = options
         topics = reader.topics
-        missing = [t for t in options.topics if t not in topics]
+        self.topics = tuple(t for t in options.topics if t in topics or t not in OPTIONAL_INPUT_TOPICS)
+        missing = [t for t in self.topics if t not in topics]
         if missing:
             raise ValueError(
                 f"{reader.path}: no topic {', '.join(missing)} in the bag (has {', '.join(sorted(topics))})"
@@ -82,8 +84,8 @@ class Playback:
         if self.start_ns >= self.end_ns:
             span = (reader.end_ns - reader.start_ns) / NS_PER_S
             raise ValueError(f"start offset {options.start_offset_s} s is past the bag's end ({span:.3f} s)")
-        self.types = {t: topics[t].msgtype for t in options.topics}
-        self.qos = {t: TopicQos.from_recorded(topics[t].offered_qos) for t in options.topics}
+        self.types = {t: topics[t].msgtype for t in self.topics}
+        self.qos = {t: TopicQos.from_recorded(topics[t].offered_qos) for t in self.topics}
 
     @property
     def duration_s(self) -> float:
@@ -91,7 +93,7 @@ class Playback:
         return (self.end_ns - self.start_ns) / NS_PER_S
 
     def messages(self) -> Iterator[RawMessage]:
-        return self.reader.raw_messages(self.options.topics, self.start_ns, self.end_ns)
+        return self.reader.raw_messages(self.topics, self.start_ns, self.end_ns)
 
     def due_s(self, time_ns: int) -> float:
         """Wall seconds after playback start at which a message stamped ``time_ns`` is due."""

@@ -1,6 +1,7 @@
-"""The node graph's topics and their message types (``/work/shared/DESIGN.md``, "Topics"),
-as the bag tools see them: what the recorder subscribes by default, what the player
-feeds back in, what offline replay needs."""
+"""The node graph's topics and their message types (``/work/shared/DESIGN.md``, "Topics",
+and ``tracked_ems.nodes.common``), as the bag tools see them: what the recorder subscribes
+by default, what the player feeds back in, what offline replay needs. Kept free of rclpy
+so offline tools can import it; a test holds the names equal to ``nodes.common``'s."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 
 GRAPH_TOPICS: dict[str, str] = {
     "/planning/local_path": "nav_msgs/msg/Path",
+    "/planning/local_path_speed_limits": "sensor_msgs/msg/PointCloud2",
     "/vehicle/odom": "nav_msgs/msg/Odometry",
     "/vehicle/battery": "sensor_msgs/msg/BatteryState",
     "/vehicle/genset_state": "tracked_ems_msgs/msg/GensetState",
@@ -21,13 +23,16 @@ GRAPH_TOPICS: dict[str, str] = {
 }
 
 # What the vehicle (or the plant simulator) feeds the graph: the player's default topics
-# and what offline replay needs.
+# and what offline replay reads. The speed limits are optional (only paths with limits).
 INPUT_TOPICS: tuple[str, ...] = (
     "/planning/local_path",
+    "/planning/local_path_speed_limits",
     "/vehicle/odom",
     "/vehicle/battery",
     "/vehicle/genset_state",
 )
+OPTIONAL_INPUT_TOPICS: frozenset[str] = frozenset({"/planning/local_path_speed_limits"})
+REQUIRED_INPUT_TOPICS: tuple[str, ...] = tuple(t for t in INPUT_TOPICS if t not in OPTIONAL_INPUT_TOPICS)
 
 SETPOINT_TOPIC = "/ems/genset_setpoint"
 DECISION_TOPIC = "/ems/decision"
