@@ -15,6 +15,7 @@ from tracked_ems.ems.supervisor import (
     SupervisorParams,
     load_supervisor_params,
     ramp_towards,
+    forecast_horizon_mps,
     shift_forecast_mps,
 )
 from tracked_ems.model.genset import GensetSetpoint
@@ -154,3 +155,13 @@ def test_shifted_forecast_has_the_horizon_and_only_forecast_values(v, age, n):
     out = shift_forecast_mps(v, age, n)
     assert out.shape == (n,)
     assert set(np.unique(out)) <= set(v)
+
+
+def test_forecast_horizon_uses_the_plan_beyond_the_predictor():
+    forecast, plan = [1.0, 2.0, 3.0], [9.0, 9.5, 10.0, 10.5, 11.0, 11.5]
+    assert forecast_horizon_mps(forecast, 0, 5, plan).tolist() == [1.0, 2.0, 3.0, 10.5, 11.0]
+    assert forecast_horizon_mps(forecast, 1, 5, plan).tolist() == [2.0, 3.0, 10.0, 10.5, 11.0]
+    assert forecast_horizon_mps(forecast, 0, 3, plan).tolist() == [1.0, 2.0, 3.0]
+    assert forecast_horizon_mps(forecast, 0, 5).tolist() == [1.0, 2.0, 3.0, 3.0, 3.0]
+    with pytest.raises(ValueError, match="plan"):
+        forecast_horizon_mps(forecast, 0, 5, plan[:4])

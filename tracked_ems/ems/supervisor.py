@@ -82,6 +82,21 @@ def shift_forecast_mps(v_mps: ArrayLike, age_steps: int, n_steps: int) -> FloatA
     return np.concatenate([rest, np.full(n_steps - rest.size, rest[-1])])
 
 
+def forecast_horizon_mps(v_forecast_mps: ArrayLike, age_steps: int, n_steps: int,
+                         v_plan_mps: ArrayLike | None = None) -> FloatArray:
+    """Speeds for the MPC horizon from a forecast ``age_steps`` old: the forecast's remaining steps,
+    then the plan's speeds for the steps beyond them (as the offline PredictedDemand), or the
+    forecast's last value held when there is no plan."""
+    rest = shift_forecast_mps(v_forecast_mps, age_steps, n_steps)
+    own = max(min(np.asarray(v_forecast_mps).size - age_steps, n_steps), 1)
+    if v_plan_mps is None or own >= n_steps:
+        return rest
+    plan = np.asarray(v_plan_mps, dtype=np.float64).reshape(-1)
+    if plan.size < n_steps:
+        raise ValueError(f"forecast_horizon_mps: the plan has {plan.size} steps, the horizon needs {n_steps}")
+    return np.concatenate([rest[:own], plan[own:n_steps]])
+
+
 def ramp_towards(value: float, target: float, max_change: float) -> float:
     """``value`` moved towards ``target`` by at most ``max_change``."""
     return target if abs(target - value) <= max_change else value + math.copysign(max_change, target - value)
