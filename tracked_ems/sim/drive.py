@@ -96,17 +96,21 @@ def _check_plan(plan_speeds_mps: ArrayLike, horizon_steps: int) -> FloatArray:
 class LocalPath:
     """The local path an autonomy stack hands the speed planner: the scenario's points around the vehicle.
 
-    When ``ends_at_stop`` its last point is where the vehicle must stop (the next stop, the end of
-    the route, or the vehicle itself while it dwells); otherwise the path just ends ``ahead_m``
-    ahead of the vehicle. ``v_max_mps`` are the scenario's speed limits per point (None: none).
+    When ``ends_at_stop`` its last point is where the vehicle must stop (the next stop, or the
+    vehicle itself at the end of the route); otherwise the path just ends ``ahead_m`` ahead of the
+    vehicle. While the vehicle dwells at a stop the path already leads to the next one and
+    ``wait_s`` says how long it still stands. Per point: the scenario's speed limits (None: none)
+    and the map grade.
     """
 
     x_m: FloatArray
     y_m: FloatArray
     v_max_mps: FloatArray | None
+    grade_rad: FloatArray
     s_start_m: float  # route distance of the first point
     s_end_m: float  # route distance of the last point
     ends_at_stop: bool
+    wait_s: float = 0.0
 
 
 class PathDriver:
@@ -317,8 +321,9 @@ class PathDriver:
     def local_path(self, state: DriveState, ahead_m: float, behind_m: float = 0.0) -> LocalPath:
         """The scenario's points from ``behind_m`` behind the vehicle to the next stop or ``ahead_m`` ahead.
 
-        While the vehicle dwells (or is done) the path ends at the vehicle, so a planner that stops
-        at the end of its path plans to stand; the next stop appears once the dwell is over.
+        While the vehicle dwells the path leads to the stop after the current one and ``wait_s`` is
+        the dwell left (the offline plan of a dwell is the same departure, delayed by it); at the
+        end of the route the path ends at the vehicle.
         """
         if not ahead_m > 0.0 or behind_m < 0.0:
             raise ValueError(f"local_path: need ahead_m > 0 and behind_m >= 0, got {ahead_m}, {behind_m}")
@@ -329,11 +334,14 @@ class PathDriver:
         point = np.tile(np.arange(n), self.laps)
         if g.closed:  # the route ends back at point 0
             s_route, point = np.append(s_route, self.route_length_m), np.append(point, 0)
-        if state.done or state.dwell_left_s > 0.0:
+        wait = 0.0
+        if state.done:
             end, at_stop = state.s_m, True
         else:
-            stop = float(self.stops_m[state.stop_index])
+            index = state.stop_index + (1 if state.dwell_left_s > 0.0 else 0)
+            stop = float(self.stops_m[min(index, self.stops_m.size - 1)])
             end, at_stop = min(stop, state.s_m + ahead_m), stop <= state.s_m + ahead_m
+            wait = state.dwell_left_s
         end = min(max(end, 0.0), self.route_length_m)
         start = max(min(state.s_m - behind_m, end), 0.0)
         tol = self.planner_params.min_segment_m
@@ -348,20 +356,24 @@ class PathDriver:
         v_max = None
         if self.scenario.v_max_mps is not None:
             v_max = g.per_point(self.scenario.v_max_mps, "v_max_mps")[point[chosen]]
+        grade = self.scenario.grade_rad[raw]
         last = float(s_route[chosen[-1]])
         if end - last > tol or chosen.size < 2:  # the end lies between points: add it
             x_end, y_end, _ = self.pose_at(end)
             x, y = np.append(x, x_end), np.append(y, y_end)
             if v_max is not None:
                 v_max = np.append(v_max, v_max[-1])
+            grade = np.append(grade, grade[-1])
             last = end
         return LocalPath(
             np.asarray(x, dtype=np.float64),
             np.asarray(y, dtype=np.float64),
             v_max,
+            np.asarray(grade, dtype=np.float64),
             float(s_route[first]),
             last,
             at_stop,
+            wait,
         )
 
 
