@@ -37,21 +37,30 @@ def test_variant_zero_is_the_scenario_as_given() -> None:
     assert vary_scenario(scenario, 0, DatasetParams(), 1) is scenario
 
 
-def test_variants_reverse_add_grade_and_stops() -> None:
+def test_variants_cover_reversal_grade_stops_and_speed_zones() -> None:
     scenario, params = loop(), DatasetParams()
-    backwards = vary_scenario(scenario, 1, params, 1)  # odd: reversed, hilly
-    np.testing.assert_array_equal(backwards.x_m, scenario.x_m[::-1])
-    assert np.std(backwards.grade_rad) == pytest.approx(params.grade_std_rad, rel=1e-6)
-    flat_with_stops = vary_scenario(scenario, 3, replace_stops(params), 1)  # 3: reversed, flat, stops
-    assert np.all(flat_with_stops.grade_rad == 0.0)
-    assert np.count_nonzero(flat_with_stops.stop_s) > 0
-    assert np.all((flat_with_stops.stop_s == 0) | (flat_with_stops.stop_s >= params.dwell_min_s))
+    variants = [vary_scenario(scenario, v, params, variant_seed("loop", v, 0)) for v in range(1, 13)]
+    reversed_ = [v for v in variants if np.array_equal(v.x_m, scenario.x_m[::-1])]
+    hilly = [v for v in variants if np.std(v.grade_rad) > 0.0]
+    stops = [v for v in variants if np.count_nonzero(v.stop_s) > 0]
+    zones = [v for v in variants if v.v_max_mps is not None and v.v_max_mps.min() < 100.0]
+    assert reversed_ and hilly and stops and zones
+    assert len(reversed_) < len(variants) and len(hilly) < len(variants)
+    for v in hilly:
+        assert np.std(v.grade_rad) <= params.grade_std_max_rad + 1e-9
+    for v in stops:
+        assert np.all((v.stop_s == 0) | ((v.stop_s >= params.dwell_min_s) & (v.stop_s <= params.dwell_max_s)))
+    for v in zones:
+        assert v.v_max_mps is not None
+        limited = v.v_max_mps[v.v_max_mps < 100.0]
+        assert limited.min() >= params.zone_speed_min_mps and limited.max() <= params.zone_speed_max_mps
 
 
-def replace_stops(params: DatasetParams) -> DatasetParams:
-    from dataclasses import replace
-
-    return replace(params, stops_per_km=20.0)
+def test_variants_are_reproducible() -> None:
+    a = vary_scenario(loop(), 5, DatasetParams(), 123)
+    b = vary_scenario(loop(), 5, DatasetParams(), 123)
+    np.testing.assert_array_equal(a.grade_rad, b.grade_rad)
+    np.testing.assert_array_equal(a.stop_s, b.stop_s)
 
 
 def write_loop(path: Path) -> Path:

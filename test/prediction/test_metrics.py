@@ -40,3 +40,10 @@ def test_score_by_group_splits_windows() -> None:
 def test_shape_mismatch_raises() -> None:
     with pytest.raises(ValueError):
         rmse_mps(np.zeros((2, 3)), np.zeros((2, 2)))
+
+
+def test_rmse_all_pools_every_window_and_step() -> None:
+    predicted = np.array([[1.0, 1.0], [0.0, 0.0]])
+    actual = np.array([[0.0, 0.0], [0.0, 2.0]])
+    # sqrt((1 + 1 + 0 + 4) / 4) = sqrt(1.5), while eq. 19 gives (1 + sqrt 2) / 2
+    assert score(predicted, actual).rmse_all_mps == pytest.approx(math.sqrt(1.5))

@@ -37,7 +37,9 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--workers", type=int, default=2, help="processes driving the paths (default 2)")
     parser.add_argument(
-        "--with-cycles", action="store_true", help="also train markov/mlp on the road-cycle windows"
+        "--paths-only",
+        action="store_true",
+        help="train markov/mlp on the path drives only, not the road cycles too",
     )
     parser.add_argument("--json", type=Path, default=None, help="write the training report here too")
     parser.set_defaults(func=run)
@@ -87,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         data,
         params,
         args.out,
-        TrainParams(history_models_use_cycles=args.with_cycles),
+        TrainParams(history_models_use_cycles=not args.paths_only),
         dataset_params,
         log=lambda msg: print(msg, file=sys.stderr),
         epoch_progress=lambda epoch, train, val: _bar(

@@ -35,7 +35,8 @@ from tracked_ems.sim.scenario import PathScenario, load_scenario
 
 FloatArray = NDArray[np.float64]
 
-DATASET_VERSION = 1
+DATASET_VERSION = 2
+_NO_LIMIT_MPS = 100.0  # per-point speed limit outside the zones: the planner's global v_max applies
 _PACKAGE = Path(__file__).resolve().parents[1]
 # Code whose behaviour shapes the windows: a change in any of it invalidates the cache.
 _SOURCES = (
@@ -62,11 +63,19 @@ class DatasetParams:
     train_variants: int = 8
     eval_variants: int = 3
     speed_noise_mps: float = 0.05  # odometry noise on the measured history (std)
-    grade_std_rad: float = 0.03  # synthetic grade profile of the varied drives
+    hilly_share: float = 0.6  # share of the varied drives with a synthetic grade profile ...
+    grade_std_max_rad: float = 0.05  # ... of std up to this
     grade_correlation_m: float = 150.0
-    stops_per_km: float = 0.8  # random stops of the stop-and-go variants
+    stops_share: float = 0.5  # share of the varied drives with random stops ...
+    stops_per_km_max: float = 6.0  # ... up to this many per km
     dwell_min_s: float = 3.0
     dwell_max_s: float = 15.0
+    zones_share: float = 0.5  # share of the varied drives with lower speed-limit zones ...
+    zones_per_km_max: float = 3.0
+    zone_length_min_m: float = 50.0
+    zone_length_max_m: float = 300.0
+    zone_speed_min_mps: float = 2.0
+    zone_speed_max_mps: float = 6.0
     cycles_test: tuple[str, ...] = ("adv_nycc", "fs_us06")  # held out from the history-only training
     seed: int = 0
 
@@ -118,25 +127,39 @@ def _smooth_profile(
 
 
 def vary_scenario(scenario: PathScenario, variant: int, params: DatasetParams, seed: int) -> PathScenario:
-    """Variant 0: as given. Others: odd ones backwards, 1 in 3 on a flat, the rest hilly, every other one with stops."""
+    """Variant 0: as given. Others draw, each with its probability: driven backwards, a hilly grade
+    profile, random stops with dwell, and zones with a lower speed limit (as an autonomy stack sets them).
+    """
     if variant == 0:
         return scenario
     rng = np.random.default_rng(seed)
     x, y = scenario.x_m, scenario.y_m
     grade, stop = scenario.grade_rad, scenario.stop_s
     rolling, v_max = scenario.rolling_resistance, scenario.v_max_mps
-    if variant % 2 == 1:
+    if rng.random() < 0.5:
         x, y, grade, stop = x[::-1], y[::-1], -grade[::-1], stop[::-1]
         rolling = None if rolling is None else rolling[::-1]
         v_max = None if v_max is None else v_max[::-1]
     s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))))
-    if variant % 3 != 0:
-        grade = grade + _smooth_profile(rng, s, params.grade_std_rad, params.grade_correlation_m)
-    if variant % 4 >= 2:
+    km = s[-1] / 1000.0
+    if rng.random() < params.hilly_share:
+        std = rng.uniform(0.2, 1.0) * params.grade_std_max_rad
+        grade = grade + _smooth_profile(rng, s, std, params.grade_correlation_m)
+    if rng.random() < params.stops_share:
         stop = stop.copy()
-        n_stops = int(rng.poisson(params.stops_per_km * s[-1] / 1000.0))
+        n_stops = int(rng.poisson(rng.uniform(0.1, 1.0) * params.stops_per_km_max * km))
         for index in rng.integers(1, s.size - 1, size=n_stops):
             stop[index] = rng.uniform(params.dwell_min_s, params.dwell_max_s)
+    if rng.random() < params.zones_share:
+        v_max = np.full(s.size, _NO_LIMIT_MPS) if v_max is None else v_max.copy()
+        for _ in range(int(rng.poisson(rng.uniform(0.2, 1.0) * params.zones_per_km_max * km))):
+            start = rng.uniform(0.0, s[-1])
+            inside = (s >= start) & (
+                s <= start + rng.uniform(params.zone_length_min_m, params.zone_length_max_m)
+            )
+            v_max[inside] = np.minimum(
+                v_max[inside], rng.uniform(params.zone_speed_min_mps, params.zone_speed_max_mps)
+            )
     return replace(
         scenario,
         x_m=np.ascontiguousarray(x),

@@ -54,12 +54,17 @@ def goals(results: Mapping[str, Any]) -> dict[str, Any]:
 
 def table_lines(results: Mapping[str, Any]) -> list[str]:
     """A Table II-style text table (ours next to the paper's)."""
-    lines = [f"{'prediction method':<42} {'RMSE km/h':>10} {'m/s':>8} {'paper km/h':>11}"]
-    for name, label, paper in TABLE_II:
-        if name in results:
-            r = results[name]
-            lines.append(f"{label:<42} {r['rmse_kmh']:>10.4f} {r['rmse_mps']:>8.4f} {paper:>11.4f}")
-    for name, r in results.items():
-        if name not in {row[0] for row in TABLE_II}:
-            lines.append(f"{name + ' (extra)':<42} {r['rmse_kmh']:>10.4f} {r['rmse_mps']:>8.4f} {'-':>11}")
+    lines = [
+        f"{'prediction method':<42} {'RMSE km/h':>10} {'m/s':>8} {'paper km/h':>11} {'pooled m/s':>11}",
+    ]
+    labels = {name: (label, f"{paper:.4f}") for name, label, paper in TABLE_II}
+    for name in [n for n, _, _ in TABLE_II if n in results] + [n for n in results if n not in labels]:
+        r = results[name]
+        label, paper = labels.get(name, (f"{name} (extra)", "-"))
+        lines.append(
+            f"{label:<42} {r['rmse_kmh']:>10.4f} {r['rmse_mps']:>8.4f} {paper:>11} {r['rmse_all_mps']:>11.4f}"
+        )
+    lines.append(
+        "RMSE: eq. 19 (mean over windows of each window's RMSE); pooled: over all windows and steps at once"
+    )
     return lines

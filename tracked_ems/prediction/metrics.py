@@ -42,9 +42,10 @@ def rmse_per_step_mps(predicted_mps: FloatArray, actual_mps: FloatArray) -> Floa
 class Score:
     """Accuracy of one predictor on a set of windows."""
 
-    rmse_mps: float
+    rmse_mps: float  # eq. (19): mean of the per-window RMSE
     rmse_per_step_mps: tuple[float, ...]
     n_windows: int
+    rmse_all_mps: float  # RMSE over every window and step at once (what least squares minimises)
 
     @property
     def rmse_kmh(self) -> float:
@@ -56,6 +57,7 @@ class Score:
             "rmse_kmh": self.rmse_kmh,
             "rmse_per_step_mps": list(self.rmse_per_step_mps),
             "n_windows": self.n_windows,
+            "rmse_all_mps": self.rmse_all_mps,
         }
 
 
@@ -63,7 +65,10 @@ def score(predicted_mps: FloatArray, actual_mps: FloatArray) -> Score:
     """Eq. (19) RMSE and per-step RMSE of ``predicted_mps`` against ``actual_mps``."""
     per_step = rmse_per_step_mps(predicted_mps, actual_mps)
     return Score(
-        rmse_mps(predicted_mps, actual_mps), tuple(float(v) for v in per_step), int(actual_mps.shape[0])
+        rmse_mps(predicted_mps, actual_mps),
+        tuple(float(v) for v in per_step),
+        int(actual_mps.shape[0]),
+        float(np.sqrt(np.mean((predicted_mps - actual_mps) ** 2))),
     )
 
 

@@ -75,7 +75,7 @@ class MlpPredictor(Predictor):
         n_in, n_h, n_out = x.shape[1], self.hidden_units, y.shape[1]
         self.w1 = rng.normal(0.0, 1.0 / np.sqrt(n_in), (n_in, n_h))
         self.b1 = np.zeros(n_h)
-        self.w2 = rng.normal(0.0, 1.0 / np.sqrt(n_h), (n_h, n_out))
+        self.w2 = np.zeros((n_h, n_out))  # starts as persistence (zero speed change)
         self.b2 = np.zeros(n_out)
         n = x.shape[0]
 

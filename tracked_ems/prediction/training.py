@@ -34,7 +34,9 @@ SAMPLE_WINDOWS = 400
 class TrainParams:
     """What the history-only models learn from, and the threads torch may use."""
 
-    history_models_use_cycles: bool = False  # add the road-cycle windows to markov/mlp training
+    history_models_use_cycles: bool = (
+        True  # markov/mlp also learn from the road cycles (better on validation)
+    )
     torch_threads: int = 1  # a model this small trains fastest on one thread
     sample_seed: int = 0
 
