@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import os
 import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -36,6 +37,7 @@ from tracked_ems.sim.scenario import PathScenario, load_scenario
 FloatArray = NDArray[np.float64]
 
 DATASET_VERSION = 2
+SHARED_DATA_ENV = "TRACKED_EMS_SHARED_DATA"  # the same variable the planner benchmark reads
 _NO_LIMIT_MPS = 100.0  # per-point speed limit outside the zones: the planner's global v_max applies
 _PACKAGE = Path(__file__).resolve().parents[1]
 # Code whose behaviour shapes the windows: a change in any of it invalidates the cache.
@@ -91,15 +93,21 @@ class Dataset:
     cycles_test: Windows
 
 
+def shared_data_dir() -> Path:
+    """``$TRACKED_EMS_SHARED_DATA`` or ``../shared/data`` beside the repository."""
+    env = os.environ.get(SHARED_DATA_ENV)
+    return Path(env) if env else SHARED_DATA
+
+
 def path_file(name: str, paths_dir: Path | None = None) -> Path:
     """The CSV of a path name in the shared data (or a given folder)."""
-    folder = paths_dir if paths_dir is not None else SHARED_DATA / "paths"
+    folder = paths_dir if paths_dir is not None else shared_data_dir() / "paths"
     return folder / f"{name}.csv"
 
 
 def cycle_file(name: str, cycles_dir: Path | None = None) -> Path:
     """The CSV of a road cycle in the shared data (or a given folder)."""
-    folder = cycles_dir if cycles_dir is not None else SHARED_DATA / "cycles"
+    folder = cycles_dir if cycles_dir is not None else shared_data_dir() / "cycles"
     return folder / f"{name}.csv"
 
 
@@ -399,7 +407,7 @@ def build_dataset(
     train = split(dataset.train_paths, dataset.train_variants, "train")
     validation = split(dataset.validation_paths, dataset.eval_variants, "validation")
     test = split(dataset.test_paths, dataset.eval_variants, "test")
-    folder = cycles_dir if cycles_dir is not None else SHARED_DATA / "cycles"
+    folder = cycles_dir if cycles_dir is not None else shared_data_dir() / "cycles"
     cycles_train: list[Windows] = []
     cycles_test: list[Windows] = []
     for file in sorted(folder.glob("*.csv")):
