@@ -12,7 +12,7 @@ ems:
       cost: terminal         # terminal (fuel + value of stored charge) | eq4 (paper's eq. 4)
       soc_points: 21         # local SOC grid over what the horizon can reach
       charge_value_g_per_soc: 0.0   # 0 = derive from the genset's best average efficiency
-      soc_pull_g_per_soc2: 200000.0  # terminal: soft quadratic pull to soc_target
+      soc_pull_g_per_soc2: 20000.0   # terminal: soft quadratic pull to soc_target (equilibrium offset ~ dlambda / 2 pull)
       w_fuel: 1.0            # eq4: omega_1
       w_soc_per_s: 2000.0    # eq4: omega_2 per second
     global_dp:

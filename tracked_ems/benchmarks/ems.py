@@ -16,7 +16,7 @@ from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.sim.closed_loop import drive_demand_w
 from tracked_ems.sim.drive import drive_scenario
 from tracked_ems.sim.scenario import load_scenario
-from tracked_ems.sim.strategies import run_mpc
+from tracked_ems.sim.strategies import run_global_dp, run_mpc
 
 GLOBAL_DP_STEPS = 1800
 
@@ -78,3 +78,21 @@ def bench_closed_loop() -> dict[str, Any]:
     return {"real_time_factor": drive.duration_s / wall, "duration_s": drive.duration_s, "wall_s": wall,
             "drive_wall_s": drive_s, "ems_loop_wall_s": result.wall_s, "predictor": "cnn_lstm",
             "horizon_steps": load_mpc_params().horizon_steps}
+
+
+def bench_dp_grid() -> dict[str, Any]:
+    """Grid convergence of global DP on the bundled stop-and-go course: default grid vs all grids 2x finer."""
+    pt = load_powertrain()
+    drive = drive_scenario(load_scenario("stop_and_go"))
+    grid, params = load_dp_grid(), load_global_dp_params()
+    fine_grid = replace(grid, speed_points=2 * grid.speed_points - 1, power_points=2 * grid.power_points - 1)
+    fine_params = replace(params, soc_points=2 * params.soc_points - 1)
+    out: dict[str, Any] = {"scenario": drive.name, "steps": drive.n_steps}
+    for label, g, p in (("default", grid, params), ("refined_2x", fine_grid, fine_params)):
+        tick = time.perf_counter()
+        result = run_global_dp(drive, pt, grid=g, params=p)
+        out[label] = {"fuel_g": result.fuel_g, "soc_final": result.soc_final, "wall_s": time.perf_counter() - tick,
+                      "speed_points": g.speed_points, "power_points": g.power_points, "soc_points": p.soc_points}
+    fine_fuel = out["refined_2x"]["fuel_g"]
+    out["fuel_change_pct"] = 100.0 * (out["default"]["fuel_g"] - fine_fuel) / fine_fuel
+    return out

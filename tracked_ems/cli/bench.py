@@ -16,6 +16,7 @@ SECTIONS = {
     "mpc": ("ems", "bench_mpc"),
     "global_dp": ("ems", "bench_global_dp"),
     "closed_loop": ("ems", "bench_closed_loop"),
+    "dp_grid": ("ems", "bench_dp_grid"),
     "bags": ("bags", "run"),
     "graph": ("graph", "run"),
 }

@@ -62,14 +62,14 @@ class PredictedDemand:
     """
 
     def __init__(self, drive: Drive, predictor: Predictor, horizon_steps: int) -> None:
-        if drive.horizon_steps < horizon_steps:
-            raise ValueError(f"drive has plans of {drive.horizon_steps} steps, the horizon needs {horizon_steps}")
+        if drive.horizon_steps < max(horizon_steps, predictor.horizon_steps):
+            raise ValueError(f"drive has plans of {drive.horizon_steps} steps, need {horizon_steps} "
+                             f"(MPC) and {predictor.horizon_steps} (predictor)")
         self.horizon_steps = horizon_steps
         self.predictor_name = predictor.name
         n_pred = predictor.horizon_steps
         history = history_matrix_mps(drive.v_mps, predictor.history_steps, drive.n_steps)
-        plan = drive.plan_mps[:, :n_pred] if predictor.uses_plan or drive.horizon_steps >= n_pred else None
-        speeds = predictor.predict_batch(history, plan)
+        speeds = predictor.predict_batch(history, drive.plan_mps[:, :n_pred])
         self.speeds_mps = np.concatenate([speeds, drive.plan_mps[:, n_pred:horizon_steps]], axis=1)[:, :horizon_steps]
         self.preview = drive.preview
 

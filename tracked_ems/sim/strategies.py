@@ -6,9 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from tracked_ems.ems.dp import load_dp_grid
+from tracked_ems.ems.dp import DpGrid, load_dp_grid
 from tracked_ems.ems.ecms import Ecms
-from tracked_ems.ems.global_dp import GlobalDp
+from tracked_ems.ems.global_dp import GlobalDp, GlobalDpParams
 from tracked_ems.ems.mpc import Mpc, MpcParams, charge_value_g_per_soc, load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule
 from tracked_ems.model.powertrain import Powertrain
@@ -50,11 +50,13 @@ def run_mpc(
     return result
 
 
-def run_global_dp(drive: Drive, powertrain: Powertrain, soc_final: float | None = None) -> RunResult:
+def run_global_dp(drive: Drive, powertrain: Powertrain, soc_final: float | None = None,
+                  grid: DpGrid | None = None, params: GlobalDpParams | None = None) -> RunResult:
     """Global DP on the drive's true demand, ending at ``soc_final`` (default: the initial SOC)."""
     lim = powertrain.params.limits
     target = lim.soc_initial if soc_final is None else soc_final
-    strategy = GlobalDp(powertrain, drive_demand_w(drive, powertrain), target, drive.dt_s, load_dp_grid())
+    strategy = GlobalDp(powertrain, drive_demand_w(drive, powertrain), target, drive.dt_s,
+                        grid if grid is not None else load_dp_grid(), params)
     result = run_drive(
         drive, strategy, OracleDemand(drive, powertrain, 1), powertrain, charge_value_g_per_soc(powertrain)
     )
