@@ -209,12 +209,7 @@ class PathDriver:
             return planner.plan_from(s_local, 0.0, 0.0, stop_clearance_m=self.params.stop_tolerance_m)
         # Replanning starts from the measured position and speed but the planned acceleration: the
         # jerk limit then joins the new plan to the old one, instead of to the tracking error.
-        try:
-            return planner.plan_from(s_local, state.v_mps, state.plan_a_mps2, stop_clearance_m=clearance)
-        except ValueError:
-            # Planner workaround: a few exact states make its jerk step produce NaN (reported to
-            # the planning owner); replanning from zero acceleration gives a valid plan.
-            return planner.plan_from(s_local, state.v_mps, 0.0, stop_clearance_m=clearance)
+        return planner.plan_from(s_local, state.v_mps, state.plan_a_mps2, stop_clearance_m=clearance)
 
     def plan_speeds_mps(self, state: DriveState) -> FloatArray:
         """The plan as a speed sequence at t + dt ... t + H_p dt (zeros for the rest of a dwell)."""
