@@ -33,6 +33,11 @@ def test_global_dp_is_a_lower_bound_at_equal_final_soc(stop_and_go_score):
         assert dp_fuel <= run.fuel_g * (1 + DP_GRID_TOLERANCE), name
 
 
+def test_every_run_holds_the_dc_bus_balance(stop_and_go_score):
+    for name, run in stop_and_go_score.runs.items():
+        assert run.summary()["power_balance_max_error_w"] < 1e-6, name
+
+
 def test_table_scores_the_rule_and_dp_consistently(stop_and_go_score):
     table = stop_and_go_score.table()
     assert table["rule"]["gap_closed_pct"] == pytest.approx(0.0)

@@ -68,16 +68,21 @@ def bench_global_dp() -> dict[str, Any]:
 
 
 def bench_closed_loop() -> dict[str, Any]:
-    """Planner + driver (the drive), CNN-LSTM forecasts, MPC and plant on the default scenario."""
+    """Planner + driver (the drive), CNN-LSTM forecasts, MPC and plant on the default scenario,
+    at the default horizon and at the paper's 5 s."""
     pt = load_powertrain()
-    tick = time.perf_counter()
-    drive = drive_scenario(load_scenario("default"))
-    drive_s = time.perf_counter() - tick
-    result = run_mpc(drive, pt, "cnn_lstm")
-    wall = time.perf_counter() - tick
-    return {"real_time_factor": drive.duration_s / wall, "duration_s": drive.duration_s, "wall_s": wall,
-            "drive_wall_s": drive_s, "ems_loop_wall_s": result.wall_s, "predictor": "cnn_lstm",
-            "horizon_steps": load_mpc_params().horizon_steps}
+    base = load_mpc_params()
+    out: dict[str, Any] = {"predictor": "cnn_lstm", "scenario": "default"}
+    for label, horizon in (("default_horizon", base.horizon_steps), ("horizon_5s", 5)):
+        tick = time.perf_counter()
+        drive = drive_scenario(load_scenario("default"), horizon_steps=max(5, horizon))
+        drive_s = time.perf_counter() - tick
+        result = run_mpc(drive, pt, "cnn_lstm", replace(base, horizon_steps=horizon))
+        wall = time.perf_counter() - tick
+        out[label] = {"real_time_factor": drive.duration_s / wall, "duration_s": drive.duration_s, "wall_s": wall,
+                      "drive_wall_s": drive_s, "ems_loop_wall_s": result.wall_s, "horizon_steps": horizon}
+    out["real_time_factor"] = out["default_horizon"]["real_time_factor"]
+    return out
 
 
 def bench_dp_grid() -> dict[str, Any]:

@@ -24,6 +24,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--json", required=True, help="output JSON")
     parser.add_argument("--plots", default=None, help="folder for the PNG figures")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--horizon-sweep", nargs="+", type=int, default=None, metavar="S",
+                        help="also run MPC at these horizons (s) with --sweep-predictors")
+    parser.add_argument("--sweep-predictors", nargs="+", default=["persistence", "cnn_lstm", "oracle"])
     parser.set_defaults(func=run)
 
 
@@ -42,11 +45,21 @@ def format_table(name: str, table: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def format_sweep(sweep: dict[str, dict[int, dict[str, float]]]) -> str:
+    horizons = sorted({h for rows in sweep.values() for h in rows})
+    lines = ["horizon sweep: share of the rule->DP gap closed % (gap to DP %)",
+             f"{'predictor':<14}" + "".join(f"{str(h) + ' s':>16}" for h in horizons)]
+    for predictor, rows in sweep.items():
+        cells = "".join(f"{rows[h]['gap_closed_pct']:>8.1f} ({rows[h]['gap_to_dp_exact_pct']:.2f})" for h in horizons)
+        lines.append(f"{predictor:<14}{cells}")
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
     from tracked_ems.cli.common import write_json
     from tracked_ems.model.powertrain import load_powertrain
     from tracked_ems.report.plots import plot_operating_points, plot_soc
-    from tracked_ems.sim.evaluate import score_scenario
+    from tracked_ems.sim.evaluate import horizon_sweep, score_scenario
     from tracked_ems.sim.scenario import load_scenario
 
     started = time.perf_counter()
@@ -71,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
             powertrain,
             seed=args.seed,
             progress=progress,
+            plan_steps=max(args.horizon_sweep or [0]),
         )
         table = score.table()
         payload["scenarios"][scenario.name] = {
@@ -79,6 +93,10 @@ def run(args: argparse.Namespace) -> int:
             "strategies": table,
         }
         print(format_table(scenario.name, table))
+        if args.horizon_sweep:
+            sweep = horizon_sweep(score, powertrain, args.horizon_sweep, args.sweep_predictors, progress)
+            payload["scenarios"][scenario.name]["horizon_sweep"] = sweep
+            print(format_sweep(sweep))
         if args.plots:
             folder = Path(args.plots)
             plot_soc(score.runs, scenario.name, folder / f"{scenario.name}_soc.png")

@@ -67,11 +67,15 @@ def _key(soc: float) -> float:
 
 def score_scenario(scenario: Scenario, powertrain: Powertrain, seed: int = 0,
                    predictors: Sequence[str] = EVALUATED_PREDICTORS, mpc_params: MpcParams | None = None,
-                   progress: Callable[[str], None] | None = None) -> ScenarioScore:
-    """Drive once, run every strategy on the drive, re-solve global DP at each run's final SOC."""
+                   progress: Callable[[str], None] | None = None, plan_steps: int = 0) -> ScenarioScore:
+    """Drive once, run every strategy on the drive, re-solve global DP at each run's final SOC.
+
+    ``plan_steps``: plan length to keep in the drive if more than the MPC needs (a horizon sweep);
+    longer plans do not change how the vehicle moves.
+    """
     params = mpc_params if mpc_params is not None else load_mpc_params()
-    plan_steps = max(load_predictor_params().horizon_steps, params.horizon_steps)
-    drive = drive_scenario(scenario, horizon_steps=plan_steps, seed=seed)
+    steps = max(load_predictor_params().horizon_steps, params.horizon_steps, plan_steps)
+    drive = drive_scenario(scenario, horizon_steps=steps, seed=seed)
     say = progress if progress is not None else (lambda _message: None)
     runs: dict[str, RunResult] = {}
     say("rule")
@@ -101,9 +105,34 @@ def exact_dp_fuel_g(drive: Drive, powertrain: Powertrain, soc_final: float) -> f
     return run.fuel_g - run.charge_value_g_per_soc * (run.soc_final - target)
 
 
-def horizon_sweep(drive: Drive, powertrain: Powertrain, horizons_steps: Sequence[int],
-                  predictors: Sequence[str]) -> dict[str, dict[int, RunResult]]:
-    """MPC at several horizons (predictor for its H_p steps, the plan beyond)."""
+def horizon_sweep(score: ScenarioScore, powertrain: Powertrain, horizons_steps: Sequence[int],
+                  predictors: Sequence[str], progress: Callable[[str], None] | None = None,
+                  ) -> dict[str, dict[int, dict[str, float]]]:
+    """MPC at several horizons (predictor for its H_p steps, the plan beyond), scored exactly like the table.
+
+    The score's drive must carry plans as long as the longest horizon (``score_scenario(plan_steps=...)``).
+    """
+    say = progress if progress is not None else (lambda _message: None)
     base = load_mpc_params()
-    return {p: {h: run_mpc(drive, powertrain, p, replace(base, horizon_steps=h)) for h in horizons_steps}
-            for p in predictors}
+    drive = score.drive
+    rule = score.runs["rule"]
+    rule_excess = rule.fuel_g - score.dp_fuel_at_soc[_key(rule.soc_final)]
+    out: dict[str, dict[int, dict[str, float]]] = {}
+    for predictor in predictors:
+        out[predictor] = {}
+        for horizon in horizons_steps:
+            say(f"sweep mpc_{predictor} at {horizon} steps")
+            run = run_mpc(drive, powertrain, predictor, replace(base, horizon_steps=horizon))
+            key = _key(run.soc_final)
+            if key not in score.dp_fuel_at_soc:
+                score.dp_fuel_at_soc[key] = exact_dp_fuel_g(drive, powertrain, run.soc_final)
+            excess = run.fuel_g - score.dp_fuel_at_soc[key]
+            summary = run.summary()
+            out[predictor][horizon] = {
+                "fuel_g": run.fuel_g,
+                "soc_final": run.soc_final,
+                "gap_to_dp_exact_pct": 100.0 * excess / score.dp_fuel_at_soc[key],
+                "gap_closed_pct": 100.0 * (rule_excess - excess) / rule_excess if rule_excess > 0 else float("nan"),
+                "solve_time_p50_s": float(summary["solve_time_p50_s"]),  # type: ignore[arg-type]
+            }
+    return out
