@@ -32,6 +32,7 @@ IntArray = NDArray[np.int64]
 
 INFEASIBLE_COST = 1e9  # cost-to-go of states with no feasible control; finite so interpolation stays sane
 SOC_WINDOW_PENALTY_PER_SOC = 1e6  # g per unit SOC beyond the EMS window (~100x the fuel value of charge)
+STAGE_BLOCK = 128  # stages whose battery transitions are computed together in the backward pass
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,7 @@ class DpEngine:
         self.grid_transitions = Transitions(
             full.end_index[:, used], full.fuel_g[:, used], full.generator_torque_nm[:, used]
         )
+        self._grid_end = np.clip(self.grid_transitions.end_index, 0, None)  # (n_speed, n_off)
 
     def transitions_from(self, start_rpm: FloatArray) -> Transitions:
         """Eq. (15)-(16) for every start speed, reachable grid end speed and power level."""
@@ -154,59 +156,61 @@ class DpEngine:
             np.where(reachable, end_index, -1), np.where(ok, fuel * self.dt_s, np.inf), safe_torque
         )
 
-    def battery_step(self, soc: FloatArray, p_req_w: float) -> FloatArray:
-        """Eq. (14) + (6): next SOC for each SOC and power level, NaN where infeasible; shape (soc, powers).
+    def battery_step(self, soc: FloatArray, p_req_w: float | FloatArray) -> FloatArray:
+        """Eq. (14) + (6): next SOC for each demand, SOC and power level, NaN where infeasible.
 
-        Regenerated power the battery cannot take goes to the brakes; otherwise the battery
-        power must be within its charge and discharge limits.
+        Shape (soc, powers) for one demand, (demands, soc, powers) for a sequence. Regenerated
+        power the battery cannot take goes to the brakes; otherwise the battery power must be
+        within its charge and discharge limits.
         """
-        pt = self.powertrain
-        bat = pt.battery
-        p_raw = p_req_w - self.power_grid_w
-        brake_room = max(0.0, -p_req_w)
+        bat = self.powertrain.battery
+        demand = np.asarray(p_req_w, dtype=float)
+        p_raw = demand[..., None] - self.power_grid_w  # (..., powers)
+        brake_room = np.maximum(0.0, -demand)[..., None]
         p_batt = np.maximum(p_raw, -bat.params.p_charge_max_w)
         ok = (p_raw >= -bat.params.p_charge_max_w - brake_room) & (p_batt <= bat.params.p_discharge_max_w)
         s = np.asarray(soc, dtype=float)[:, None]
-        nxt = bat.soc_next(s, p_batt[None, :], self.dt_s)
-        return np.where(ok[None, :], nxt, np.nan)
+        nxt = bat.soc_next(s, p_batt[..., None, :], self.dt_s)
+        return np.asarray(np.where(ok[..., None, :], nxt, np.nan), dtype=np.float64)
 
     @staticmethod
-    def _interp_soc(values: FloatArray, soc_grid: FloatArray, soc: FloatArray) -> FloatArray:
-        """Cost-to-go at arbitrary SOCs for every speed: values (n_soc, n_speed) -> (*soc.shape, n_speed).
+    def _soc_interp(soc_grid: FloatArray, soc: FloatArray) -> tuple[IntArray, FloatArray, FloatArray]:
+        """Linear interpolation of a cost-to-go at ``soc``: lower indices, weights and an additive term.
 
-        Linear inside the grid; beyond it (grids lie inside the EMS window, so this includes
-        leaving the window) the boundary value plus the steep window penalty; NaN SOC
-        (infeasible battery power) -> +inf.
+        Beyond the grid (grids lie inside the EMS window, so this includes leaving the window):
+        the boundary value plus the steep window penalty; NaN SOC (infeasible battery power): +inf.
         """
         x = np.clip(soc, soc_grid[0], soc_grid[-1])
         idx = np.clip(np.searchsorted(soc_grid, x) - 1, 0, soc_grid.size - 2)
         w = (x - soc_grid[idx]) / (soc_grid[idx + 1] - soc_grid[idx])
-        lo = values[idx]
-        out = (
-            lo
-            + w[..., None] * (values[idx + 1] - lo)
-            + (SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))[..., None]
-        )
-        return np.where(np.isnan(soc)[..., None], np.inf, out)
+        extra = np.where(np.isnan(soc), np.inf, SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))
+        return idx, np.where(np.isnan(soc), 0.0, w), extra
 
-    def _stage_values(
-        self, values_next: FloatArray, soc_grid: FloatArray, p_req_w: float, cost: StageCost
-    ) -> FloatArray:
+    @staticmethod
+    def _interp_values(values: FloatArray, interp: tuple[IntArray, FloatArray, FloatArray]) -> FloatArray:
+        """values (n_soc, n_speed) at the interpolation points -> (*points, n_speed)."""
+        idx, w, extra = interp
+        lo = values[idx]
+        return np.asarray(lo + w[..., None] * (values[idx + 1] - lo) + extra[..., None], dtype=np.float64)
+
+    def _stage_values(self, values_next: FloatArray, interp: tuple[IntArray, FloatArray, FloatArray],
+                      soc_cost: FloatArray, w_fuel: float) -> FloatArray:
         """One backward step (eq. 9/17): V_k(SOC_i, n_a) = min over (n_b, P_u) of L + V_{k+1}."""
-        tr = self.grid_transitions
-        soc_next = self.battery_step(soc_grid, p_req_w)  # (n_soc, n_pow)
-        v_next = self._interp_soc(values_next, soc_grid, soc_next)  # (n_soc, n_pow, n_speed)
-        end = np.clip(tr.end_index, 0, None)  # (n_speed, n_off)
-        gathered = v_next[:, :, end]  # (n_soc, n_pow, n_speed, n_off)
-        q = cost.w_fuel * tr.fuel_g.transpose(2, 0, 1)[None] + gathered  # (n_soc, n_pow, n_speed, n_off)
-        best = np.minimum(q.min(axis=(1, 3)), INFEASIBLE_COST)
-        soc_cost = cost.w_soc_per_s * (soc_grid - cost.soc_target) ** 2 * self.dt_s
+        v_next = self._interp_values(values_next, interp).transpose(0, 2, 1)  # (n_soc, n_speed_next, n_pow)
+        gathered = v_next[:, self._grid_end, :]  # (n_soc, n_speed, n_off, n_pow), contiguous for the min
+        q = self.grid_transitions.fuel_g * w_fuel + gathered
+        best = np.minimum(q.reshape(q.shape[0], q.shape[1], -1).min(axis=2), INFEASIBLE_COST)
         return np.asarray(best + soc_cost[:, None], dtype=np.float64)
 
     def backward(
         self, p_req_w: FloatArray, soc_grid: FloatArray, terminal: FloatArray, cost: StageCost | None = None
     ) -> CostToGo:
-        """Cost-to-go for stages 0..N given the demand of each stage and the terminal cost over SOC."""
+        """Cost-to-go for stages 0..N given the demand of each stage and the terminal cost over SOC.
+
+        Battery transitions and their interpolation weights do not depend on the cost-to-go, so
+        they are computed for blocks of stages at once; the recursion itself is one gather and
+        one min per stage.
+        """
         stage_cost = cost if cost is not None else StageCost()
         demand = np.asarray(p_req_w, dtype=float)
         if demand.ndim != 1 or not np.all(np.isfinite(demand)):
@@ -216,8 +220,14 @@ class DpEngine:
             raise ValueError("DP: SOC grid must have >= 2 strictly increasing points")
         values = np.empty((demand.size + 1, grid.size, self.speed_grid_rpm.size))
         values[-1] = np.asarray(terminal, dtype=float).reshape(grid.size, -1)
-        for k in range(demand.size - 1, -1, -1):
-            values[k] = self._stage_values(values[k + 1], grid, float(demand[k]), stage_cost)
+        soc_cost = stage_cost.w_soc_per_s * (grid - stage_cost.soc_target) ** 2 * self.dt_s
+        for block_end in range(demand.size, 0, -STAGE_BLOCK):
+            block = np.arange(max(0, block_end - STAGE_BLOCK), block_end)
+            idx, w, extra = self._soc_interp(grid, self.battery_step(grid, demand[block]))
+            for j in range(block.size - 1, -1, -1):
+                k = int(block[j])
+                values[k] = self._stage_values(values[k + 1], (idx[j], w[j], extra[j]), soc_cost,
+                                               stage_cost.w_fuel)
         return CostToGo(grid, values)
 
     def rollout(
@@ -258,7 +268,7 @@ class DpEngine:
         else:
             tr = self.transitions_from(np.array([speed_rpm]))
         soc_next = self.battery_step(np.array([soc]), p_req_w)[0]  # (n_pow,)
-        v_next = self._interp_soc(values_next, soc_grid, soc_next)  # (n_pow, n_speed)
+        v_next = self._interp_values(values_next, self._soc_interp(soc_grid, soc_next))  # (n_pow, n_speed)
         end = tr.end_index[0]
         q = stage_cost.w_fuel * tr.fuel_g[0] + np.where(
             end[:, None] >= 0, v_next[:, np.clip(end, 0, None)].T, np.inf
