@@ -44,7 +44,11 @@ def run(args: argparse.Namespace) -> int:
             results[name] = {"skipped": f"benchmark module missing: {exc.name}"}
             continue
         func = getattr(module, func_name)
-        results[name] = func(args.quick) if name in TAKES_QUICK else func()
+        try:
+            results[name] = func(args.quick) if name in TAKES_QUICK else func()
+        except Exception as exc:  # noqa: BLE001 - one broken section must not lose the others' figures
+            results[name] = {"error": f"{type(exc).__name__}: {exc}"}
+            print(f"[bench] {name} failed: {exc}", file=sys.stderr)
         results[name]["bench_wall_s"] = time.perf_counter() - started
         print(f"[bench] {name}: {time.perf_counter() - started:.1f} s", file=sys.stderr)
     write_json(args.json, results)
