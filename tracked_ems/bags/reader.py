@@ -117,6 +117,7 @@ class BagReader:
                 for _ in _scan(f, self._data_start, self.total_bytes, index, collect=None):
                     pass
         self._index = index
+        self._topics: dict[str, TopicInfo] | None = None
         self._stores: dict[int, Typestore] = {}
         self._private_store: Typestore | None = None
 
@@ -124,6 +125,11 @@ class BagReader:
     @property
     def topics(self) -> dict[str, TopicInfo]:
         """Every topic in the bag (by name) with its type and message count."""
+        if self._topics is None:
+            self._topics = self._topic_infos()
+        return dict(self._topics)
+
+    def _topic_infos(self) -> dict[str, TopicInfo]:
         out: dict[str, TopicInfo] = {}
         for cid, channel in sorted(self._index.channels.items()):
             msgtype = self._msgtype(cid)
@@ -194,6 +200,7 @@ class BagReader:
                 yield RawMessage(topic, time_ns, data, msgtype)
         if index.truncation is not None and self._index.truncation is None:
             self._index.truncation = index.truncation  # damage the summary did not show
+            self._topics = None
 
     def messages(
         self,

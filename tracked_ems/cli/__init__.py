@@ -11,7 +11,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS = ("simulate", "model", "evaluate", "bench", "derive-maps", "make-scenarios", "train", "predict-eval", "plan")
+COMMANDS = ("simulate", "model", "evaluate", "bench", "derive-maps", "make-scenarios", "train", "predict-eval", "plan",
+            "replay")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -28,6 +28,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -91,7 +92,10 @@ class BagRecorderNode(Node):
         )
 
         output = self.get_parameter("output").value or time.strftime("bag_%Y%m%d_%H%M%S")
-        listed = list(self.get_parameter("topics").value or [])
+        try:
+            listed = list(self.get_parameter("topics").value or [])
+        except ParameterUninitializedException:  # a typed parameter without a default: not given
+            listed = []
         self.auto = not listed
         self.exclude = set(self.get_parameter("exclude_topics").value or [])
         self.depth = int(self.get_parameter("queue_depth").value)

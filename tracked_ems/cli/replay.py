@@ -1,0 +1,77 @@
+"""``tracked-ems replay BAG --json OUT [--compare]``: the planner, predictor and EMS nodes,
+headless, on a bag's recorded inputs (tracked_ems.bags.replay); writes the setpoints they
+would have sent and the metrics, and with ``--compare`` the difference to the setpoints
+recorded in the bag.
+
+Exit status: 0 done (setpoints equal within tolerance with --compare); 1 --compare found
+differences (listed on stderr); 2 bad input (one line on stderr); 3 the bag is truncated:
+its valid prefix was replayed and written, the line says how much.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+EXIT_DIFFERENT = 1
+EXIT_TRUNCATED = 3
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser("replay", help="replay a recorded MCAP bag offline through the EMS graph")
+    parser.add_argument("bag", help="bag folder (metadata.yaml + .mcap) or .mcap file")
+    parser.add_argument("--json", required=True, help="output JSON: setpoints, metrics, comparison")
+    parser.add_argument("--compare", action="store_true", help="diff against the setpoints recorded in the bag")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NODE:PARAM:=VALUE",
+        help="node parameter for the replay, e.g. ems:mpc.horizon_steps:=4 (repeatable)",
+    )
+    parser.add_argument("--tol-speed-rpm", type=float, default=None, help="compare tolerance, engine speed")
+    parser.add_argument("--tol-torque-nm", type=float, default=None, help="compare tolerance, generator torque")
+    parser.add_argument("--tol-power-w", type=float, default=None, help="compare tolerance, genset power")
+    parser.set_defaults(func=run)
+
+
+def ros_args_from_sets(sets: list[str]) -> list[str]:
+    """``ems:mpc.horizon_steps:=4`` -> ``-p ems:mpc.horizon_steps:=4``; a malformed one is a ValueError."""
+    out: list[str] = []
+    for item in sets:
+        node, sep, assignment = item.partition(":")
+        if not node or not sep or ":=" not in assignment or assignment.startswith(":="):
+            raise ValueError(f"--set {item!r}: expected NODE:PARAM:=VALUE")
+        out += ["-p", item]
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from tracked_ems.bags.replay import Tolerance, describe_comparison, replay_bag
+    from tracked_ems.cli.common import write_json
+
+    tolerance = Tolerance()
+    for name, value in (("engine_speed_rpm", args.tol_speed_rpm), ("generator_torque_nm", args.tol_torque_nm),
+                        ("genset_power_w", args.tol_power_w)):  # fmt: skip
+        if value is not None:
+            tolerance = replace(tolerance, **{name: value})
+    result = replay_bag(args.bag, ros_args=ros_args_from_sets(args.set), compare=args.compare, tolerance=tolerance)
+    write_json(args.json, result.to_json())
+    m = result.metrics()
+    modes = ", ".join(f"{k} {v}" for k, v in m["modes"].items()) or "none"
+    rtf = result.bag_span_s / result.loop_wall_s if result.loop_wall_s > 0 else float("inf")
+    print(f"{args.bag}: {m['steps']} setpoints over {result.bag_span_s:.1f} s of bag ({modes}), "
+          f"replayed at {rtf:.0f}x real time, wall {result.wall_s:.2f} s")  # fmt: skip
+    code = 0
+    if result.comparison is not None:
+        lines = describe_comparison(result.comparison)
+        same = result.comparison["equal_within_tolerance"]
+        print("\n".join(lines), file=sys.stdout if same else sys.stderr)
+        code = 0 if same else EXIT_DIFFERENT
+    if result.truncation:
+        print(f"tracked-ems replay: {result.truncation}", file=sys.stderr)
+        code = EXIT_TRUNCATED
+    return code
