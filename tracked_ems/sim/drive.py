@@ -94,23 +94,32 @@ def _check_plan(plan_speeds_mps: ArrayLike, horizon_steps: int) -> FloatArray:
 
 @dataclass(frozen=True)
 class LocalPath:
-    """The local path an autonomy stack hands the speed planner: the scenario's points around the vehicle.
+    """The local path an autonomy stack hands the speed planner: the route's points around the vehicle.
 
     When ``ends_at_stop`` its last point is where the vehicle must stop (the next stop, or the
     vehicle itself at the end of the route); otherwise the path just ends ``ahead_m`` ahead of the
     vehicle. While the vehicle dwells at a stop the path already leads to the next one and
-    ``wait_s`` says how long it still stands. Per point: the scenario's speed limits (None: none)
-    and the map grade.
+    ``wait_s`` says how long it still stands. Per point: the position on the driver's smoothed
+    path, its route distance and curvature (what the driver's own planner uses), the scenario's
+    speed limits (None: none) and the map grade.
     """
 
     x_m: FloatArray
     y_m: FloatArray
+    s_m: FloatArray  # route distance (laps unwrapped)
+    curvature_1pm: FloatArray
     v_max_mps: FloatArray | None
     grade_rad: FloatArray
-    s_start_m: float  # route distance of the first point
-    s_end_m: float  # route distance of the last point
     ends_at_stop: bool
     wait_s: float = 0.0
+
+    @property
+    def s_start_m(self) -> float:
+        return float(self.s_m[0])
+
+    @property
+    def s_end_m(self) -> float:
+        return float(self.s_m[-1])
 
 
 class PathDriver:
@@ -345,28 +354,26 @@ class PathDriver:
         if hi - lo < 2 and end - float(s_route[hi - 1]) <= tol:
             lo = max(hi - 2, 0)  # two distinct points at least
         chosen = np.arange(lo, hi)
-        first = lo
-        raw = g.input_index[point[chosen]]
-        x, y = self.scenario.x_m[raw], self.scenario.y_m[raw]
+        kept = point[chosen]
+        x, y, s_pts, kappa = g.x_m[kept], g.y_m[kept], s_route[chosen], g.curvature_1pm[kept]
         v_max = None
         if self.scenario.v_max_mps is not None:
-            v_max = g.per_point(self.scenario.v_max_mps, "v_max_mps")[point[chosen]]
-        grade = self.scenario.grade_rad[raw]
-        last = float(s_route[chosen[-1]])
-        if end - last > tol or chosen.size < 2:  # the end lies between points: add it
+            v_max = g.per_point(self.scenario.v_max_mps, "v_max_mps")[kept]
+        grade = self.scenario.grade_rad[g.input_index[kept]]
+        if end - float(s_pts[-1]) > tol or chosen.size < 2:  # the end lies between points: add it
             x_end, y_end, _ = self.pose_at(end)
-            x, y = np.append(x, x_end), np.append(y, y_end)
+            x, y, s_pts = np.append(x, x_end), np.append(y, y_end), np.append(s_pts, end)
+            kappa = np.append(kappa, np.interp(end, s_route, g.curvature_1pm[point]))
             if v_max is not None:
                 v_max = np.append(v_max, v_max[-1])
             grade = np.append(grade, grade[-1])
-            last = end
         return LocalPath(
             np.asarray(x, dtype=np.float64),
             np.asarray(y, dtype=np.float64),
+            np.asarray(s_pts, dtype=np.float64),
+            np.asarray(kappa, dtype=np.float64),
             v_max,
             np.asarray(grade, dtype=np.float64),
-            float(s_route[first]),
-            last,
             at_stop,
             wait,
         )

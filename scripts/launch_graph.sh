@@ -1,0 +1,155 @@
+#!/usr/bin/env bash
+# The node graph: plant_sim, speed_planner, velocity_predictor and ems (and bag_recorder with
+# --record), on sim time from plant_sim's /clock, each with its config/<node>.yaml.
+#
+#   scripts/launch_graph.sh [--scenario FILE|NAME] [--duration S] [--rate X] [--record DIR]
+#                           [--out DIR] [--domain ID] [--predictor NAME] [--seed N]
+#                           [--set NODE:PARAM:=VALUE ...]
+#
+# --rate X: sim time runs X times wall time (0 = as fast as the lockstep allows; default 10).
+# --duration S: stop after S s of sim time (default: the end of the scenario).
+# --out DIR: per-node logs (DIR/logs/<node>.log), summary.json, trace.csv (default out/graph).
+# --domain ID: ROS_DOMAIN_ID to use; default $ROS_DOMAIN_ID if set, else a free one (flock-ed in
+#   $TMPDIR like the test sessions, held while the graph runs). Discovery stays on this host.
+# --set ems:mpc.horizon_steps:=5 passes "-p mpc.horizon_steps:=5" to the ems node (repeatable).
+# Ends when plant_sim finishes the scenario (exit 0), on SIGINT/SIGTERM (stops every node
+# cleanly, exit 130/143), or when a node dies (stops the rest, names it, exit 1).
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+scenario="" duration="" rate="" record="" out="$ROOT/out/graph" domain="${ROS_DOMAIN_ID:-}" predictor="" seed=""
+declare -A extra=([plant_sim]="" [speed_planner]="" [velocity_predictor]="" [ems]="")
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
+while (($#)); do
+    case "$1" in
+        --scenario) scenario="$2"; shift 2 ;;
+        --duration) duration="$2"; shift 2 ;;
+        --rate) rate="$2"; shift 2 ;;
+        --record) record="$2"; shift 2 ;;
+        --out) out="$2"; shift 2 ;;
+        --domain) domain="$2"; shift 2 ;;
+        --predictor) predictor="$2"; shift 2 ;;
+        --seed) seed="$2"; shift 2 ;;
+        --set)
+            node="${2%%:*}" assignment="${2#*:}"
+            [[ -v "extra[$node]" && "$assignment" == *":="* ]] || { echo "launch_graph: bad --set $2" >&2; exit 2; }
+            extra[$node]+=" -p $node:$assignment"; shift 2 ;;
+        -h|--help) usage; exit 0 ;;
+        *) echo "launch_graph: unknown argument $1" >&2; usage >&2; exit 2 ;;
+    esac
+done
+
+# shellcheck source=scripts/env.sh
+source "$ROOT/scripts/env.sh"
+mkdir -p "$out/logs"
+out="$(cd "$out" && pwd)"
+
+if [[ -z "$domain" ]]; then  # a free domain id, held by a lock for as long as this script runs
+    for id in $(seq 1 101); do
+        exec {lock_fd}>"${TMPDIR:-/tmp}/tracked_ems_domain_$id.lock"
+        if flock -n "$lock_fd"; then domain="$id"; break; fi
+        exec {lock_fd}>&-
+    done
+    [[ -n "$domain" ]] || { echo "launch_graph: no free ROS_DOMAIN_ID in 1..101" >&2; exit 2; }
+fi
+export ROS_DOMAIN_ID="$domain" ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_LOG_DIR="$out/logs/ros"
+
+as_float() { [[ "$1" == *[.eE]* ]] && echo "$1" || echo "$1.0"; }  # ROS double parameters reject "10"
+# "-p node:param:=value": a node-specific override wins over the node's section of its params file
+sim_args=(-p "plant_sim:output_dir:=$out")
+[[ -n "$scenario" ]] && sim_args+=(-p "plant_sim:scenario:=$scenario")
+[[ -n "$duration" ]] && sim_args+=(-p "plant_sim:duration_s:=$(as_float "$duration")")
+[[ -n "$rate" ]] && sim_args+=(-p "plant_sim:rate:=$(as_float "$rate")")
+[[ -n "$seed" ]] && sim_args+=(-p "plant_sim:seed:=$seed")
+pred_args=()
+[[ -n "$predictor" ]] && pred_args+=(-p "velocity_predictor:predictor:=$predictor")
+
+declare -A pids=()
+order=()
+start() {  # start NAME EXECUTABLE ARGS...: node NAME with its log under $out/logs
+    local name="$1"; shift
+    "$@" >"$out/logs/$name.log" 2>&1 &
+    pids[$name]=$!
+    order+=("$name")
+}
+node_args() {  # node_args NAME: the ROS arguments every node gets
+    local params="$ROOT/config/$1.yaml"
+    printf '%s\n' --ros-args -p use_sim_time:=true
+    [[ -f "$params" ]] && printf '%s\n' --params-file "$params"
+    return 0
+}
+
+stopping=0
+stop_all() {  # SIGINT every live node (newest first), then SIGTERM / SIGKILL what is left
+    stopping=1
+    local sig name pid deadline
+    for sig in INT TERM KILL; do
+        for ((i = ${#order[@]} - 1; i >= 0; i--)); do
+            name="${order[$i]}" pid="${pids[$name]}"
+            kill -0 "$pid" 2>/dev/null && kill -s "$sig" "$pid" 2>/dev/null || true
+        done
+        deadline=$((SECONDS + 10))
+        for name in "${order[@]}"; do
+            pid="${pids[$name]}"
+            while kill -0 "$pid" 2>/dev/null && ((SECONDS < deadline)); do
+                wait "$pid" 2>/dev/null || true
+            done
+        done
+        local alive=0
+        for name in "${order[@]}"; do kill -0 "${pids[$name]}" 2>/dev/null && alive=1; done
+        ((alive)) || break
+        echo "launch_graph: nodes still running after SIG$sig, sending the next signal" >&2
+    done
+}
+on_signal() {
+    echo "launch_graph: $1: stopping the graph" >&2
+    stop_all
+    exit "$2"
+}
+trap 'on_signal SIGINT 130' INT
+trap 'on_signal SIGTERM 143' TERM
+
+echo "launch_graph: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, output $out"
+if [[ -n "$record" ]]; then
+    if [[ -x "$VIRTUAL_ENV/bin/bag_recorder" ]]; then
+        start bag_recorder "$VIRTUAL_ENV/bin/bag_recorder" --ros-args -p use_sim_time:=true -p "output:=$record"
+    else
+        echo "launch_graph: no bag_recorder installed; --record ignored" >&2
+    fi
+fi
+# shellcheck disable=SC2046,SC2086  # word splitting of the per-node argument lists is intended
+{
+    start ems "$VIRTUAL_ENV/bin/ems" $(node_args ems) ${extra[ems]}
+    start velocity_predictor "$VIRTUAL_ENV/bin/velocity_predictor" $(node_args velocity_predictor) "${pred_args[@]}" \
+        ${extra[velocity_predictor]}
+    start speed_planner "$VIRTUAL_ENV/bin/speed_planner" $(node_args speed_planner) ${extra[speed_planner]}
+    start plant_sim "$VIRTUAL_ENV/bin/plant_sim" $(node_args plant_sim) "${sim_args[@]}" ${extra[plant_sim]}
+}
+echo "launch_graph: started ${order[*]} (pids ${pids[*]})"
+
+status=0
+while true; do
+    finished_pid=""
+    set +e
+    wait -n -p finished_pid "${pids[@]}"
+    code=$?
+    set -e
+    [[ -n "$finished_pid" ]] || continue  # interrupted by a signal the trap handles
+    for name in "${order[@]}"; do [[ "${pids[$name]}" == "$finished_pid" ]] && break; done
+    if [[ "$name" == plant_sim && $code -eq 0 ]]; then
+        echo "launch_graph: plant_sim finished the scenario; stopping the graph"
+        break
+    fi
+    echo "launch_graph: node $name died (exit code $code); see $out/logs/$name.log" >&2
+    tail -n 20 "$out/logs/$name.log" >&2 || true
+    status=1
+    break
+done
+stop_all
+for name in "${order[@]}"; do
+    if [[ "$name" != plant_sim ]] && ! grep -q "shutting down" "$out/logs/$name.log" 2>/dev/null; then
+        [[ "$name" == bag_recorder ]] || echo "launch_graph: $name did not log a clean shutdown" >&2
+    fi
+done
+[[ -f "$out/summary.json" ]] && echo "launch_graph: summary $out/summary.json"
+exit "$status"

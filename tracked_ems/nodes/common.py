@@ -1,0 +1,217 @@
+"""What every node of the graph shares: named QoS profiles, parameters with validation on set,
+throttled warnings, /diagnostics, guarded publishing and a main() that stops cleanly.
+
+QoS per topic (DESIGN.md "Topics"), all reliable, keep-last (a slow reader never blocks a writer):
+
+- QOS_STATE (/vehicle/odom, /vehicle/battery, /vehicle/genset_state): volatile, depth 10. Not
+  the best-effort sensor-data profile: it may drop samples, and the lockstep simulation, the
+  predictor's history and the EMS's input ages need every one.
+- QOS_LATCHED (/planning/local_path, /planning/local_path_speed_limits): transient local,
+  depth 1: a node that (re)starts gets the current path at once.
+- QOS_COMMAND (/planning/speed_profile, /ems/velocity_forecast, /ems/genset_setpoint,
+  /ems/decision): volatile, depth 10: every plan, forecast and setpoint arrives; an old one is
+  worthless to a late joiner.
+- QOS_CLOCK (/clock): volatile, depth 1; matches rclpy's best-effort /clock reader.
+- QOS_DIAGNOSTICS (/diagnostics): volatile, depth 10, as diagnostic_updater.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+from types import FrameType
+from typing import Any, TypeVar
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.timer import Timer
+from rclpy.utilities import try_shutdown
+
+from tracked_ems.nodes.convert import diagnostic_status
+from tracked_ems.nodes.parameters import DataclassParameters, ParamSpec
+
+T = TypeVar("T")
+
+
+def _qos(depth: int, durability: DurabilityPolicy) -> QoSProfile:
+    return QoSProfile(  # type: ignore[no-untyped-call]
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+QOS_STATE = _qos(10, DurabilityPolicy.VOLATILE)
+QOS_LATCHED = _qos(1, DurabilityPolicy.TRANSIENT_LOCAL)
+QOS_COMMAND = _qos(10, DurabilityPolicy.VOLATILE)
+QOS_CLOCK = _qos(1, DurabilityPolicy.VOLATILE)
+QOS_DIAGNOSTICS = _qos(10, DurabilityPolicy.VOLATILE)
+
+TOPIC_PATH = "/planning/local_path"
+TOPIC_SPEED_LIMITS = "/planning/local_path_speed_limits"
+TOPIC_ODOM = "/vehicle/odom"
+TOPIC_BATTERY = "/vehicle/battery"
+TOPIC_GENSET_STATE = "/vehicle/genset_state"
+TOPIC_PROFILE = "/planning/speed_profile"
+TOPIC_FORECAST = "/ems/velocity_forecast"
+TOPIC_SETPOINT = "/ems/genset_setpoint"
+TOPIC_DECISION = "/ems/decision"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+TOPIC_CLOCK = "/clock"
+
+WARN_THROTTLE_S = 5.0
+STEADY = ClockType.STEADY_TIME
+
+
+class GraphNode(Node):
+    """A node of the graph: parameters from dataclasses, throttled warnings, diagnostics, guarded output."""
+
+    def __init__(self, name: str, diagnostics_period_s: float = 1.0) -> None:
+        super().__init__(name)
+        self.log = self.get_logger()  # type: ignore[no-untyped-call]
+        self.stopping = False
+        self.finished = False  # set by a node that ends on its own (the plant simulator)
+        self.exit_code = 0
+        self.groups: list[DataclassParameters[Any]] = []
+        self.counters: dict[str, int] = {}
+        self._last_warned: dict[str, float] = {}
+        self.status_level = DiagnosticStatus.OK
+        self.status_message = "starting"
+        self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_DIAGNOSTICS)
+        self._diag_timer = self.wall_timer(diagnostics_period_s, self._publish_diagnostics)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._parameters_set)
+
+    # ---------------------------------------------------------------- parameters
+    def parameters(self, cls: type[T], defaults: T, specs: dict[str, ParamSpec], prefix: str = "") -> T:
+        """Declare ``cls``'s fields as parameters (defaults from config) and return the validated value."""
+        group = DataclassParameters(self, cls, defaults, specs, prefix)
+        self.groups.append(group)
+        return group.value
+
+    def _validate_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
+        for group in self.groups:
+            changed = {p.name: p.value for p in params if group.owns(p.name)}
+            if changed:
+                try:
+                    group.build(changed)
+                except ValueError as exc:
+                    self.warn("parameters", f"rejected parameter change {changed}: {exc}")
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _parameters_set(self, params: Sequence[Parameter]) -> None:
+        names = {p.name for p in params}
+        for group in self.groups:
+            if any(group.owns(n) for n in names):
+                group.value = group.build({})
+                self.apply_parameters(group)
+
+    def apply_parameters(self, group: DataclassParameters[Any]) -> None:
+        """Rebuild what depends on ``group.value`` (a node overrides this)."""
+
+    # ---------------------------------------------------------------- output
+    def publish(self, publisher: Publisher, msg: Any) -> None:
+        """Publish unless the node is shutting down (a publish then must not raise)."""
+        if self.stopping or not self.context.ok():
+            return
+        try:
+            publisher.publish(msg)
+        except Exception as exc:  # noqa: BLE001 - the context may go away between the check and the call
+            if not self.stopping:
+                self.warn("publish", f"publish on {publisher.topic_name} failed: {exc}")
+
+    def warn(self, key: str, message: str) -> None:
+        """A warning at most every WARN_THROTTLE_S per ``key``; every call is counted for /diagnostics."""
+        self.counters[f"warnings.{key}"] = self.counters.get(f"warnings.{key}", 0) + 1
+        now = time.monotonic()
+        if now - self._last_warned.get(key, -1e18) >= WARN_THROTTLE_S:
+            self._last_warned[key] = now
+            suppressed = self.counters[f"warnings.{key}"] - 1
+            self.log.warning(message + (f" ({suppressed} earlier)" if suppressed else ""))
+
+    def bad_input(self, topic: str, exc: Exception) -> None:
+        self.warn(f"input {topic}", f"ignoring bad message on {topic}: {exc}")
+
+    def count(self, key: str, n: int = 1) -> None:
+        self.counters[key] = self.counters.get(key, 0) + n
+
+    def guarded(self, callback: Callable[..., None], topic: str) -> Callable[..., None]:
+        """``callback`` that never raises: bad input (ValueError) and bugs are warned about and counted."""
+
+        def wrapper(*args: Any) -> None:
+            if self.stopping:
+                return
+            try:
+                callback(*args)
+            except ValueError as exc:
+                self.bad_input(topic, exc)
+            except Exception as exc:  # noqa: BLE001 - a node must not die on one message
+                self.warn(f"error {topic}", f"{topic}: {type(exc).__name__}: {exc}")
+                self.count("errors")
+
+        return wrapper
+
+    # ---------------------------------------------------------------- timers and diagnostics
+    def wall_timer(self, period_s: float, callback: Callable[[], None]) -> Timer:
+        """A timer on the steady clock (watchdogs and diagnostics run in wall time, also under sim time)."""
+        return self.create_timer(period_s, self.guarded(callback, "timer"), clock=Clock(clock_type=STEADY))
+
+    def diagnostic_values(self) -> dict[str, object]:
+        """Extra key/values for /diagnostics (a node overrides this)."""
+        return {}
+
+    def _publish_diagnostics(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        values = {**self.diagnostic_values(), **self.counters}
+        msg.status = [diagnostic_status(f"tracked_ems/{self.get_name()}", "tracked_ems", self.status_level,
+                                        self.status_message, values)]
+        self.publish(self._diag_pub, msg)
+
+    def set_status(self, level: bytes, message: str) -> None:
+        self.status_level, self.status_message = level, message
+
+    def close(self) -> None:
+        """Release resources before the node is destroyed (a node overrides this)."""
+
+
+def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
+    """Create the node, spin until SIGINT/SIGTERM or the node finishes, shut down cleanly."""
+    rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        stop.append(signum)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        node = factory()
+    except (ValueError, ParameterException) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop and not node.finished:
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        node.stopping = True
+        if stop:
+            node.log.info(f"signal {stop[0]}: shutting down")
+        node.close()
+        executor.shutdown()
+        node.destroy_node()  # type: ignore[no-untyped-call]
+        try_shutdown()
+    return node.exit_code

@@ -1,0 +1,557 @@
+"""Every conversion between ROS messages and the core's types, in one place.
+
+``*_from_msg`` functions read fields by name only, so they accept rclpy messages and the
+rosbags dataclasses of the same types alike (offline bag replay uses them); they raise
+``ValueError`` naming the bad field (NaN, negative speed, SOC outside [0, 1], too few path
+points, ...). ``*_msg`` functions build rclpy messages for the live nodes.
+
+Conventions on the wire (DESIGN.md "Topics", SI units):
+- ``/vehicle/odom``: twist.linear.x = speed along the path (>= 0), twist.angular.z = yaw rate.
+  The plant simulator publishes the yaw rate averaged over the step that just ended.
+- ``/vehicle/battery``: percentage = SOC (0..1), voltage = terminal voltage, current < 0 while
+  discharging (sensor_msgs convention), so the battery's output power is -voltage * current.
+- ``/vehicle/genset_state``: engine speed at the stamp; torques, fuel rate and power are the
+  means over the step that just ended (what a 1 s sample of the vehicle's signals reports).
+- ``/planning/local_path``: poses in the path's frame; the last pose is where the vehicle must
+  stop when the path ends inside the planner's window; the first pose's stamp, when later
+  than the path's, is when the vehicle may leave (it dwells at a stop until then). Per-pose
+  attributes travel beside it on ``/planning/local_path_speed_limits`` (sensor_msgs/PointCloud2,
+  one point per pose, the path's header stamp, optional FLOAT64 fields ``s_m`` (arc length),
+  ``curvature_1pm``, ``v_max_mps`` (speed limit), ``grade_rad``), since nav_msgs/Path has no
+  place for them.
+- ``/planning/speed_profile``: the planner's profile at its path stations (dt_s = 0), s_m from
+  the vehicle (s_m[0] = 0); s_offset_m is the vehicle's arc length on the local path.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+from numpy.typing import ArrayLike, NDArray
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import BatteryState, PointCloud2, PointField
+
+from tracked_ems.ems.forecast import RoadPreview
+from tracked_ems.ems.strategy import Decision, Mode
+from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
+from tracked_ems.planning.curvature import PathGeometry, path_geometry
+from tracked_ems.planning.resample import speed_at_times
+from tracked_ems.planning.speed_planner import SpeedProfile as CoreProfile
+from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
+
+FloatArray = NDArray[np.float64]
+
+STAMP_TOLERANCE_S = 1e-6  # stamps are ns integers; sums of float periods land within this
+
+
+# ------------------------------------------------------------------ helpers
+def stamp_to_s(stamp: Any) -> float:
+    """builtin_interfaces/Time -> seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def time_msg(t_s: float) -> Time:
+    """Seconds -> builtin_interfaces/Time (rounded to the nanosecond)."""
+    if not (math.isfinite(t_s) and t_s >= 0.0):
+        raise ValueError(f"stamp must be finite and >= 0 s, got {t_s!r}")
+    total_ns = int(round(t_s * 1e9))
+    return Time(sec=total_ns // 1_000_000_000, nanosec=total_ns % 1_000_000_000)
+
+
+def clock_msg(t_s: float) -> Clock:
+    return Clock(clock=time_msg(t_s))
+
+
+def float_array(values: ArrayLike) -> array.array[float]:
+    """A float64 sequence field from numpy without a per-element Python check."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return out
+
+
+def _floats(values: Any, where: str, *, non_negative: bool = False, allow_empty: bool = True) -> FloatArray:
+    arr = np.asarray(values, dtype=np.float64).reshape(-1)
+    if not allow_empty and arr.size == 0:
+        raise ValueError(f"{where} is empty")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise ValueError(f"{where}[{int(np.argmax(bad))}] is {arr[bad][0]} (must be finite)")
+    if non_negative and np.any(arr < 0.0):
+        i = int(np.argmax(arr < 0.0))
+        raise ValueError(f"{where}[{i}] is {arr[i]} (must be >= 0)")
+    return arr
+
+
+def _finite(value: float, where: str, *, non_negative: bool = False) -> float:
+    x = float(value)
+    if not math.isfinite(x):
+        raise ValueError(f"{where} is {x} (must be finite)")
+    if non_negative and x < 0.0:
+        raise ValueError(f"{where} is {x} (must be >= 0)")
+    return x
+
+
+def yaw_from_quaternion(z: float, w: float) -> float:
+    return 2.0 * math.atan2(z, w)
+
+
+# ------------------------------------------------------------------ local path
+@dataclass(frozen=True)
+class PathSample:
+    t_s: float
+    frame_id: str
+    x_m: FloatArray
+    y_m: FloatArray
+    depart_t_s: float  # the vehicle stands until then (the first pose's stamp; = t_s when not later)
+
+
+def path_msg(x_m: ArrayLike, y_m: ArrayLike, t_s: float, frame_id: str, depart_t_s: float | None = None) -> Path:
+    """Poses at the points, each facing the next point (the last one keeps the heading before it).
+
+    Every pose carries the path's stamp, except the first: ``depart_t_s``, when the vehicle may
+    leave it (it dwells at a stop until then)."""
+    x, y = np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)
+    heading = np.arctan2(np.diff(y), np.diff(x)) if x.size > 1 else np.zeros(1)
+    heading = np.append(heading, heading[-1])
+    msg = Path()
+    msg.header.stamp = time_msg(t_s)
+    msg.header.frame_id = frame_id
+    for xi, yi, hi in zip(x.tolist(), y.tolist(), heading.tolist()):
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = msg.header.stamp, frame_id
+        pose.pose.position.x, pose.pose.position.y = xi, yi
+        pose.pose.orientation.z, pose.pose.orientation.w = math.sin(0.5 * hi), math.cos(0.5 * hi)
+        msg.poses.append(pose)
+    if depart_t_s is not None and msg.poses:
+        msg.poses[0].header.stamp = time_msg(max(depart_t_s, t_s))
+    return msg
+
+
+def path_from_msg(msg: Any) -> PathSample:
+    """Points of a local path; at least two, finite."""
+    poses = list(msg.poses)
+    if len(poses) < 2:
+        raise ValueError(f"local path has {len(poses)} pose(s), needs at least 2")
+    x = _floats([p.pose.position.x for p in poses], "path.poses.x")
+    y = _floats([p.pose.position.y for p in poses], "path.poses.y")
+    t = stamp_to_s(msg.header.stamp)
+    return PathSample(t, str(msg.header.frame_id), x, y, max(t, stamp_to_s(poses[0].header.stamp)))
+
+
+@dataclass(frozen=True)
+class PathAttributes:
+    """Per-pose attributes of a local path (each None when not sent)."""
+
+    t_s: float
+    s_m: FloatArray | None = None  # arc length along the path (strictly increasing)
+    curvature_1pm: FloatArray | None = None  # signed curvature, left positive
+    v_max_mps: FloatArray | None = None  # speed limit
+    grade_rad: FloatArray | None = None  # map grade, uphill positive
+
+    @property
+    def size(self) -> int | None:
+        return next((c.size for c in self.columns().values()), None)
+
+    def columns(self) -> dict[str, FloatArray]:
+        return {name: getattr(self, name) for name in ATTRIBUTE_FIELDS if getattr(self, name) is not None}
+
+
+ATTRIBUTE_FIELDS = ("s_m", "curvature_1pm", "v_max_mps", "grade_rad")
+
+
+def path_attributes_msg(attributes: PathAttributes, frame_id: str) -> PointCloud2:
+    """The attributes as a PointCloud2: one point per pose, one little-endian FLOAT64 field each."""
+    columns = {k: np.asarray(v, dtype="<f8").reshape(-1) for k, v in attributes.columns().items()}
+    n = attributes.size or 0
+    if any(c.size != n for c in columns.values()):
+        raise ValueError(f"path attributes: columns of different lengths {[c.size for c in columns.values()]}")
+    msg = PointCloud2()
+    msg.header.stamp = time_msg(attributes.t_s)
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = 1, n
+    msg.fields = [PointField(name=k, offset=8 * i, datatype=PointField.FLOAT64, count=1) for i, k in enumerate(columns)]
+    msg.is_bigendian, msg.point_step, msg.row_step, msg.is_dense = False, 8 * len(columns), 8 * len(columns) * n, True
+    msg.data = np.column_stack(list(columns.values())).astype("<f8").tobytes() if columns else b""
+    return msg
+
+
+def path_attributes_from_msg(msg: Any) -> PathAttributes:
+    """The known FLOAT64 fields (others are ignored); finite, speed limits >= 0, s increasing."""
+    fields = list(msg.fields)
+    step, n = int(msg.point_step), int(msg.width) * int(msg.height)
+    if bool(msg.is_bigendian):
+        raise ValueError("path attributes: big-endian data")
+    data = msg.data if isinstance(msg.data, bytes) else np.asarray(msg.data, dtype=np.uint8).tobytes()
+    if len(data) != step * n:
+        raise ValueError(f"path attributes: {len(data)} data bytes for {n} points of {step} bytes")
+    raw = np.frombuffer(data, dtype=np.uint8).reshape(n, step) if step else np.zeros((n, 0), np.uint8)
+    values: dict[str, FloatArray] = {}
+    for f in fields:
+        name, offset = str(f.name), int(f.offset)
+        if name not in ATTRIBUTE_FIELDS:
+            continue
+        if int(f.datatype) != PointField.FLOAT64 or int(f.count) != 1 or offset < 0 or offset + 8 > step:
+            raise ValueError(f"path attributes: field {name} must be one FLOAT64 inside point_step")
+        column = np.ascontiguousarray(raw[:, offset:offset + 8]).view("<f8").reshape(-1).astype(np.float64)
+        values[name] = _floats(column, f"path attributes {name}", non_negative=name == "v_max_mps")
+    if "s_m" in values and np.any(np.diff(values["s_m"]) <= 0.0):
+        raise ValueError("path attributes: s_m must increase strictly")
+    return PathAttributes(stamp_to_s(msg.header.stamp), **values)
+
+
+def path_geometry_from(path: PathSample, attributes: PathAttributes | None, noise_m: float,
+                       min_segment_m: float) -> PathGeometry:
+    """The planner's geometry of a local path: from its arc length and curvature when the stack sent
+    them (exactly the path it planned on), else smoothed from the poses (planning.curvature)."""
+    a = attributes
+    if a is not None and a.s_m is not None and a.curvature_1pm is not None and a.s_m.size == path.x_m.size:
+        heading = np.arctan2(np.diff(path.y_m), np.diff(path.x_m))
+        n = path.x_m.size
+        return PathGeometry(s_m=a.s_m, x_m=path.x_m, y_m=path.y_m, heading_rad=np.append(heading, heading[-1]),
+                            curvature_1pm=a.curvature_1pm, input_index=np.arange(n), n_input_points=n, closed=False,
+                            length_m=float(a.s_m[-1] - a.s_m[0]))
+    return path_geometry(path.x_m, path.y_m, closed=False, noise_m=noise_m, min_segment_m=min_segment_m)
+
+
+# ------------------------------------------------------------------ odometry
+@dataclass(frozen=True)
+class OdomSample:
+    t_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    v_mps: float
+    yaw_rate_radps: float
+
+
+def odom_msg(t_s: float, x_m: float, y_m: float, yaw_rad: float, v_mps: float, yaw_rate_radps: float,
+             frame_id: str, child_frame_id: str) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp = time_msg(t_s)
+    msg.header.frame_id, msg.child_frame_id = frame_id, child_frame_id
+    msg.pose.pose.position.x, msg.pose.pose.position.y = float(x_m), float(y_m)
+    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(0.5 * yaw_rad), math.cos(0.5 * yaw_rad)
+    msg.twist.twist.linear.x = float(v_mps)
+    msg.twist.twist.angular.z = float(yaw_rate_radps)
+    return msg
+
+
+def odom_from_msg(msg: Any) -> OdomSample:
+    pose, twist = msg.pose.pose, msg.twist.twist
+    return OdomSample(
+        stamp_to_s(msg.header.stamp),
+        _finite(pose.position.x, "odom.pose.position.x"),
+        _finite(pose.position.y, "odom.pose.position.y"),
+        yaw_from_quaternion(_finite(pose.orientation.z, "odom.orientation.z"),
+                            _finite(pose.orientation.w, "odom.orientation.w")),
+        _finite(twist.linear.x, "odom.twist.linear.x (speed)", non_negative=True),
+        _finite(twist.angular.z, "odom.twist.angular.z (yaw rate)"),
+    )
+
+
+# ------------------------------------------------------------------ battery
+@dataclass(frozen=True)
+class BatterySample:
+    t_s: float
+    soc: float
+    p_batt_w: float | None  # output power (discharge > 0); None when voltage or current is unknown
+
+
+def battery_msg(t_s: float, soc: float, voltage_v: float, p_batt_w: float, capacity_ah: float) -> BatteryState:
+    msg = BatteryState()
+    msg.header.stamp = time_msg(t_s)
+    msg.voltage = float(voltage_v)
+    msg.current = float(-p_batt_w / voltage_v)
+    msg.percentage = float(soc)
+    msg.charge = float(soc * capacity_ah)
+    msg.capacity = msg.design_capacity = float(capacity_ah)
+    msg.temperature = math.nan
+    msg.power_supply_status = (BatteryState.POWER_SUPPLY_STATUS_DISCHARGING if p_batt_w > 0.0
+                               else BatteryState.POWER_SUPPLY_STATUS_CHARGING)
+    msg.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LION
+    msg.present = True
+    return msg
+
+
+def battery_from_msg(msg: Any) -> BatterySample:
+    soc = float(msg.percentage)
+    if not (math.isfinite(soc) and 0.0 <= soc <= 1.0):
+        raise ValueError(f"battery.percentage (SOC) is {soc}, must be in [0, 1]")
+    voltage, current = float(msg.voltage), float(msg.current)
+    power = -voltage * current if math.isfinite(voltage) and math.isfinite(current) and voltage > 0.0 else None
+    return BatterySample(stamp_to_s(msg.header.stamp), soc, power)
+
+
+# ------------------------------------------------------------------ genset state
+@dataclass(frozen=True)
+class GensetSample:
+    t_s: float
+    engine_speed_rpm: float
+    engine_torque_nm: float
+    generator_torque_nm: float
+    fuel_rate_gps: float
+    genset_power_w: float
+
+
+def genset_state_msg(sample: GensetSample) -> GensetState:
+    msg = GensetState()
+    msg.header.stamp = time_msg(sample.t_s)
+    msg.engine_speed_rpm = sample.engine_speed_rpm
+    msg.engine_torque_nm = sample.engine_torque_nm
+    msg.generator_torque_nm = sample.generator_torque_nm
+    msg.fuel_rate_gps = sample.fuel_rate_gps
+    msg.genset_power_w = sample.genset_power_w
+    return msg
+
+
+def genset_state_from_msg(msg: Any) -> GensetSample:
+    return GensetSample(
+        stamp_to_s(msg.header.stamp),
+        _finite(msg.engine_speed_rpm, "genset_state.engine_speed_rpm", non_negative=True),
+        _finite(msg.engine_torque_nm, "genset_state.engine_torque_nm"),
+        _finite(msg.generator_torque_nm, "genset_state.generator_torque_nm"),
+        _finite(msg.fuel_rate_gps, "genset_state.fuel_rate_gps", non_negative=True),
+        _finite(msg.genset_power_w, "genset_state.genset_power_w"),
+    )
+
+
+# ------------------------------------------------------------------ speed profile
+@dataclass(frozen=True)
+class ProfileSample:
+    t_s: float
+    profile: CoreProfile  # s_m from the vehicle (0 at the first point), t_s from the stamp
+    s_offset_m: float
+    dt_s: float
+    grade_rad: FloatArray  # map grade at the points (0 where unknown)
+
+
+def speed_profile_msg(profile: CoreProfile, t_s: float, frame_id: str, s_offset_m: float, solve_time_s: float,
+                      grade_rad: ArrayLike | None = None) -> SpeedProfile:
+    """A core profile at its stations (dt_s = 0). A plan that ends at a stop ends standing: when the
+    planner could not brake in time (last speed > 0), a last point at v = 0 is added at the same
+    place and time, so a reader holding the last speed stops there (as sim.drive reads a plan);
+    a one-point (standing) profile is sent as two points."""
+    s, v, a, t, kappa = (np.asarray(x, dtype=np.float64) for x in
+                         (profile.s_m, profile.v_mps, profile.a_mps2, profile.t_s, profile.curvature_1pm))
+    grade = None if grade_rad is None else np.asarray(grade_rad, dtype=np.float64)
+    if s.size == 1 or (profile.ends_at_stop and v[-1] > 0.0):
+        s, t, kappa = np.append(s, s[-1]), np.append(t, t[-1]), np.append(kappa, kappa[-1])
+        v, a = np.append(v, 0.0 if profile.ends_at_stop else v[-1]), np.append(a, 0.0)
+        grade = None if grade is None else np.append(grade, grade[-1])
+    msg = SpeedProfile()
+    msg.header.stamp = time_msg(t_s)
+    msg.header.frame_id = frame_id
+    msg.dt_s = 0.0
+    msg.s_m = float_array(s - s[0])
+    msg.v_mps, msg.a_mps2, msg.t_s = float_array(v), float_array(a), float_array(t)
+    msg.curvature_1pm = float_array(kappa)
+    msg.grade_rad = float_array(np.zeros(s.size) if grade is None else grade)
+    msg.s_offset_m = float(s_offset_m)
+    msg.v_now_mps, msg.a_now_mps2 = float(v[0]), float(profile.a0_mps2)
+    msg.converged, msg.iterations, msg.solve_time_s = bool(profile.converged), int(profile.iterations), solve_time_s
+    return msg
+
+
+def uniform_speed_profile_msg(v_mps: ArrayLike, dt_s: float, t_s: float, frame_id: str) -> SpeedProfile:
+    """A speed sequence v(t0), v(t0 + dt), ... as a time-uniform profile (speed-trace scenarios)."""
+    v = _floats(v_mps, "speed profile v_mps", non_negative=True, allow_empty=False)
+    t = dt_s * np.arange(v.size, dtype=np.float64)
+    a = np.append(np.diff(v) / dt_s, 0.0)
+    s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt_s)))
+    profile = CoreProfile(s, v, a, t, np.zeros(v.size), v.copy(), 0, True, True, bool(v[-1] == 0.0), "")
+    msg = speed_profile_msg(profile, t_s, frame_id, 0.0, 0.0)
+    msg.dt_s = float(dt_s)
+    return msg
+
+
+def speed_profile_from_msg(msg: Any) -> ProfileSample:
+    """The profile as a core SpeedProfile (ends_at_stop when its last speed is 0)."""
+    names = ("s_m", "v_mps", "a_mps2", "t_s", "curvature_1pm")
+    arrays = {n: _floats(getattr(msg, n), f"speed_profile.{n}", allow_empty=False) for n in names}
+    sizes = {n: a.size for n, a in arrays.items()}
+    if len(set(sizes.values())) != 1 or sizes["t_s"] < 2:
+        raise ValueError(f"speed_profile: arrays need one common length >= 2, got {sizes}")
+    s, v, a, t = arrays["s_m"], arrays["v_mps"], arrays["a_mps2"], arrays["t_s"]
+    if np.any(v < 0.0):
+        raise ValueError(f"speed_profile.v_mps[{int(np.argmax(v < 0.0))}] is negative")
+    if t[0] != 0.0 or np.any(np.diff(t) < 0.0) or np.any(np.diff(s) < 0.0):
+        raise ValueError("speed_profile: t_s must start at 0 and t_s, s_m must not decrease")
+    dt = _finite(msg.dt_s, "speed_profile.dt_s", non_negative=True)
+    a0 = float(msg.a_now_mps2) if math.isfinite(float(msg.a_now_mps2)) else 0.0
+    profile = CoreProfile(s, v, a, t, arrays["curvature_1pm"], v.copy(), int(msg.iterations), bool(msg.converged),
+                          True, bool(v[-1] == 0.0), "", a0)
+    grade = _floats(msg.grade_rad, "speed_profile.grade_rad")
+    if grade.size != s.size:
+        grade = np.zeros(s.size)
+    return ProfileSample(stamp_to_s(msg.header.stamp), profile, _finite(msg.s_offset_m, "speed_profile.s_offset_m"),
+                         dt, grade)
+
+
+def road_preview(current: ProfileSample, previous: ProfileSample | None = None,
+                 travelled_m: float = 0.0) -> RoadPreview | None:
+    """The road ahead from the profile's grade and curvature by arc length from the vehicle (s = 0);
+    ``previous`` (a profile made ``travelled_m`` back) adds the road just behind, where the demand
+    forecast looks up the grade of the step just driven. None when the profile stands still."""
+    parts = [(current.profile.s_m, current.grade_rad, current.profile.curvature_1pm)]
+    if previous is not None:
+        behind = previous.profile.s_m - travelled_m < 0.0
+        parts.insert(0, (previous.profile.s_m[behind] - travelled_m, previous.grade_rad[behind],
+                         previous.profile.curvature_1pm[behind]))
+    s, grade, kappa = (np.concatenate([part[i] for part in parts]) for i in range(3))
+    keep = np.concatenate(([True], np.diff(s) > 0.0))
+    if int(keep.sum()) < 2 or np.any(np.diff(s) < 0.0):
+        return None
+    return RoadPreview(s[keep], grade[keep], kappa[keep])
+
+
+def plan_speeds_mps(sample: ProfileSample, t_s: float, dt_s: float, n_steps: int) -> FloatArray:
+    """The profile's planned speeds at t + dt ... t + n dt (t may be after the profile's stamp)."""
+    times = t_s - sample.t_s + dt_s * np.arange(1, n_steps + 1, dtype=np.float64)
+    return speed_at_times(sample.profile, np.maximum(times, 0.0))
+
+
+# ------------------------------------------------------------------ velocity forecast
+@dataclass(frozen=True)
+class ForecastSample:
+    t_s: float
+    predictor: str
+    dt_s: float
+    v_now_mps: float
+    v_mps: FloatArray
+    v_plan_mps: FloatArray
+
+
+def forecast_msg(sample: ForecastSample, valid: bool = True, invalid_reason: str = "") -> VelocityForecast:
+    msg = VelocityForecast()
+    msg.header.stamp = time_msg(sample.t_s)
+    msg.predictor, msg.dt_s, msg.v_now_mps = sample.predictor, sample.dt_s, sample.v_now_mps
+    msg.v_mps, msg.v_plan_mps = float_array(sample.v_mps), float_array(sample.v_plan_mps)
+    msg.valid, msg.invalid_reason = valid, invalid_reason
+    return msg
+
+
+def forecast_from_msg(msg: Any) -> ForecastSample:
+    """A usable forecast; one marked invalid raises ValueError with its reason."""
+    if not bool(msg.valid):
+        raise ValueError(f"forecast marked invalid: {msg.invalid_reason or 'no reason given'}")
+    dt = _finite(msg.dt_s, "forecast.dt_s")
+    if dt <= 0.0:
+        raise ValueError(f"forecast.dt_s is {dt}, must be > 0")
+    return ForecastSample(
+        stamp_to_s(msg.header.stamp), str(msg.predictor), dt,
+        _finite(msg.v_now_mps, "forecast.v_now_mps", non_negative=True),
+        _floats(msg.v_mps, "forecast.v_mps", non_negative=True, allow_empty=False),
+        _floats(msg.v_plan_mps, "forecast.v_plan_mps", non_negative=True),
+    )
+
+
+# ------------------------------------------------------------------ setpoint and decision
+@dataclass(frozen=True)
+class SetpointSample:
+    t_s: float
+    setpoint: CoreSetpoint
+    mode: Mode
+    genset_power_w: float
+
+
+def setpoint_msg(decision: Decision, t_s: float, genset_power_w: float) -> GensetSetpoint:
+    msg = GensetSetpoint()
+    msg.header.stamp = time_msg(t_s)
+    msg.engine_speed_rpm = float(decision.setpoint.engine_speed_rpm)
+    msg.generator_torque_nm = float(decision.setpoint.generator_torque_nm)
+    msg.genset_power_w = float(genset_power_w)
+    msg.mode, msg.mode_reason = int(decision.mode), decision.reason
+    return msg
+
+
+def setpoint_from_msg(msg: Any) -> SetpointSample:
+    mode = int(msg.mode)
+    if mode not in {m.value for m in Mode}:
+        raise ValueError(f"genset_setpoint.mode {mode} is not a known MODE_*")
+    setpoint = CoreSetpoint(_finite(msg.engine_speed_rpm, "genset_setpoint.engine_speed_rpm", non_negative=True),
+                            _finite(msg.generator_torque_nm, "genset_setpoint.generator_torque_nm"))
+    return SetpointSample(stamp_to_s(msg.header.stamp), setpoint, Mode(mode), float(msg.genset_power_w))
+
+
+def decision_msg(decision: Decision, t_s: float, soc_now: float, p_req_forecast_w: ArrayLike, predictor: str,
+                 dt_s: float, over_budget: bool) -> EmsDecision:
+    msg = EmsDecision()
+    msg.header.stamp = time_msg(t_s)
+    msg.mode, msg.mode_reason, msg.predictor = int(decision.mode), decision.reason, predictor
+    msg.dt_s, msg.solve_time_s, msg.over_budget = float(dt_s), float(decision.solve_time_s), bool(over_budget)
+    fuel, soc_cost = float(decision.cost_fuel_g), float(decision.cost_soc)
+    msg.cost_fuel_g, msg.cost_soc, msg.cost_total = fuel, soc_cost, fuel + soc_cost
+    msg.soc_now = float(soc_now)
+    msg.soc_plan = float_array(decision.soc_plan)
+    speeds = decision.engine_speed_plan_rpm
+    torques = decision.generator_torque_plan_nm
+    powers = decision.p_gen_plan_w
+    if speeds.size == 0 and decision.mode in (Mode.MPC, Mode.BEST_EFFORT):  # the core returns the first control
+        speeds = np.array([decision.setpoint.engine_speed_rpm])
+        torques = np.array([decision.setpoint.generator_torque_nm])
+        powers = np.array([decision.p_gen_target_w])
+    msg.engine_speed_plan_rpm, msg.generator_torque_plan_nm = float_array(speeds), float_array(torques)
+    msg.genset_power_plan_w = float_array(powers)
+    msg.p_req_forecast_w = float_array(p_req_forecast_w)
+    return msg
+
+
+def decision_from_msg(msg: Any) -> Decision:
+    """The decision as the core type (for replay and reports)."""
+    mode = int(msg.mode)
+    if mode not in {m.value for m in Mode}:
+        raise ValueError(f"ems_decision.mode {mode} is not a known MODE_*")
+    speeds = np.asarray(msg.engine_speed_plan_rpm, dtype=np.float64)
+    torques = np.asarray(msg.generator_torque_plan_nm, dtype=np.float64)
+    powers = np.asarray(msg.genset_power_plan_w, dtype=np.float64)
+    first = CoreSetpoint(float(speeds[0]), float(torques[0])) if speeds.size and torques.size else CoreSetpoint(0, 0)
+    return Decision(first, Mode(mode), float(powers[0]) if powers.size else math.nan, float(msg.solve_time_s),
+                    str(msg.mode_reason), float(msg.cost_fuel_g), float(msg.cost_soc),
+                    np.asarray(msg.soc_plan, dtype=np.float64), speeds, torques, powers)
+
+
+# ------------------------------------------------------------------ diagnostics
+def diagnostic_status(name: str, hardware_id: str, level: bytes, message: str,
+                      values: dict[str, object]) -> DiagnosticStatus:
+    """One DiagnosticStatus; ``level`` is DiagnosticStatus.OK / WARN / ERROR / STALE."""
+    status = DiagnosticStatus()
+    status.level = level
+    status.name, status.hardware_id, status.message = name, hardware_id, message
+    status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    return status
+
+
+# ------------------------------------------------------------------ pose on a path
+def arc_length_on_path_m(x_m: float, y_m: float, path_x_m: ArrayLike, path_y_m: ArrayLike, path_s_m: ArrayLike,
+                         near_s_m: float | None = None, search_m: tuple[float, float] = (20.0, 100.0)) -> float:
+    """Cartesian position -> arc length on a polyline path (its nearest point; Frenet s); beyond the
+    last point the last segment is extended, so a position past the end gives s > path_s_m[-1].
+
+    With ``near_s_m`` only segments within ``search_m`` (behind, ahead) of it are searched, so a
+    path that comes back near itself cannot make the vehicle jump; the whole path otherwise.
+    """
+    px, py, ps = (np.asarray(a, dtype=np.float64) for a in (path_x_m, path_y_m, path_s_m))
+    if px.size < 2:
+        raise ValueError("arc_length_on_path_m: the path needs at least 2 points")
+    x0, y0, s0 = px[:-1], py[:-1], ps[:-1]
+    dx, dy, ds = np.diff(px), np.diff(py), np.diff(ps)
+    length_sq = np.maximum(dx * dx + dy * dy, 1e-300)
+    u_max = np.ones(dx.size)
+    u_max[-1] = np.inf  # past the last point: s beyond the end (the caller can tell it overshot)
+    u = np.clip(((x_m - x0) * dx + (y_m - y0) * dy) / length_sq, 0.0, u_max)
+    dist_sq = (x0 + u * dx - x_m) ** 2 + (y0 + u * dy - y_m) ** 2
+    if near_s_m is not None:
+        behind, ahead = search_m
+        outside = (ps[1:] < near_s_m - behind) | (s0 > near_s_m + ahead)
+        if not outside.all():
+            dist_sq = np.where(outside, np.inf, dist_sq)
+    i = int(np.argmin(dist_sq))
+    return float(s0[i] + u[i] * ds[i])

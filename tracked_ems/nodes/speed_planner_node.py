@@ -1,0 +1,185 @@
+"""speed_planner: the local speed profile (paper eq. 1-3) ahead of the vehicle.
+
+Subscribes /planning/local_path (+ its per-pose speed limits and grade on
+/planning/local_path_speed_limits) and /vehicle/odom; publishes /planning/speed_profile.
+Replans on odometry, at most ``rate_hz`` by odometry stamp, from the vehicle's arc length on
+the path (its position projected), its speed and the acceleration the previous plan meant it
+to have now (plan stitching, as sim.drive replans). An end of the path inside the window is a
+stop (the autonomy-stack convention); a first pose stamped later than now means the vehicle
+stands there until then (the plan starts that much later, as sim.drive plans a dwell).
+Parameters: tracked_ems.planning.params.PlannerParams, 1:1 (config/speed_planner.yaml).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import PointCloud2
+
+from tracked_ems.nodes import convert
+from tracked_ems.nodes.common import (
+    QOS_COMMAND,
+    QOS_LATCHED,
+    QOS_STATE,
+    TOPIC_ODOM,
+    TOPIC_PATH,
+    TOPIC_PROFILE,
+    TOPIC_SPEED_LIMITS,
+    GraphNode,
+    run_node,
+)
+from tracked_ems.nodes.parameters import PLANNER_SPECS, DataclassParameters
+from tracked_ems.planning.curvature import PathGeometry
+from tracked_ems.planning.local_planner import LocalPlanner
+from tracked_ems.planning.params import PlannerParams, load_planner_params
+from tracked_ems.planning.resample import speed_at_times
+from tracked_ems.planning.speed_planner import SpeedProfile
+from tracked_ems_msgs.msg import SpeedProfile as SpeedProfileMsg
+
+JUMP_BACK_RESET_S = 5.0  # odometry this far back in time: a restarted source, start over
+
+
+def delayed(profile: SpeedProfile, wait_s: float) -> SpeedProfile:
+    """The same profile starting ``wait_s`` later: the vehicle stands at its first point until then."""
+    def first_then(first: float, values: np.ndarray) -> np.ndarray:
+        return np.concatenate(([first], values))
+
+    return replace(profile, s_m=first_then(profile.s_m[0], profile.s_m), v_mps=first_then(0.0, profile.v_mps),
+                   a_mps2=first_then(0.0, profile.a_mps2), t_s=first_then(0.0, profile.t_s + wait_s),
+                   curvature_1pm=first_then(profile.curvature_1pm[0], profile.curvature_1pm),
+                   v_limit_mps=first_then(profile.v_limit_mps[0], profile.v_limit_mps))
+
+
+def braking_speeds_mps(v_now_mps: float, d_max_mps2: float, dt_s: float) -> np.ndarray:
+    """Speeds every dt from now down to standstill at the planner's deceleration limit."""
+    n = int(np.ceil(v_now_mps / (d_max_mps2 * dt_s))) + 1
+    return np.asarray(np.maximum(v_now_mps - d_max_mps2 * dt_s * np.arange(n + 1), 0.0), dtype=np.float64)
+
+
+def stitched_acceleration_mps2(previous: SpeedProfile, elapsed_s: float, dt_s: float) -> float:
+    """The acceleration the previous plan meant for now: central difference of its speeds over +-dt
+    (sim.drive's convention: at elapsed = dt, (v(2 dt) - v(0)) / (2 dt))."""
+    t_lo, t_hi = max(elapsed_s - dt_s, 0.0), elapsed_s + dt_s
+    v_lo, v_hi = speed_at_times(previous, [t_lo, t_hi])
+    return float((v_hi - v_lo) / (t_hi - t_lo))
+
+
+class SpeedPlannerNode(GraphNode):
+    def __init__(self) -> None:
+        super().__init__("speed_planner")
+        self.params = self.parameters(PlannerParams, load_planner_params(), PLANNER_SPECS)
+        self.path: convert.PathSample | None = None
+        self.attributes: convert.PathAttributes | None = None
+        self.geometry: PathGeometry | None = None
+        self.planner: LocalPlanner | None = None
+        self.previous: tuple[float, SpeedProfile, SpeedProfileMsg] | None = None  # (stamp, plan, message)
+        self.s_near: float | None = None
+        self.pub = self.create_publisher(SpeedProfileMsg, TOPIC_PROFILE, QOS_COMMAND)
+        # created in this order so a path sent before an odometry sample is taken before it
+        self.create_subscription(PointCloud2, TOPIC_SPEED_LIMITS,
+                                 self.guarded(self.on_attributes, TOPIC_SPEED_LIMITS), QOS_LATCHED)
+        self.create_subscription(Path, TOPIC_PATH, self.guarded(self.on_path, TOPIC_PATH), QOS_LATCHED)
+        self.create_subscription(Odometry, TOPIC_ODOM, self.guarded(self.on_odom, TOPIC_ODOM), QOS_STATE)
+        self.set_status(DiagnosticStatus.WARN, "no local path yet")
+
+    def apply_parameters(self, group: DataclassParameters[PlannerParams]) -> None:
+        self.params, self.planner = group.value, None
+
+    def on_attributes(self, msg: PointCloud2) -> None:
+        self.attributes = convert.path_attributes_from_msg(msg)
+        self.planner, self.geometry = None, None
+
+    def on_path(self, msg: Path) -> None:
+        self.path, self.geometry, self.planner, self.s_near = convert.path_from_msg(msg), None, None, None
+        self.count("paths")
+
+    def _attributes(self) -> convert.PathAttributes | None:
+        """The path's attributes if they belong to it (same stamp, one per pose)."""
+        a, path = self.attributes, self.path
+        if a is None or path is None or abs(a.t_s - path.t_s) > convert.STAMP_TOLERANCE_S:
+            return None
+        if a.size != path.x_m.size:
+            self.warn("attributes", f"{a.size} path attributes for {path.x_m.size} poses: ignored")
+            return None
+        return a
+
+    def _planner(self) -> tuple[PathGeometry, LocalPlanner]:
+        """Geometry and planner of the current path (built once per path and attributes)."""
+        if self.planner is None or self.geometry is None:
+            assert self.path is not None
+            a, p = self._attributes(), self.params
+            self.geometry = convert.path_geometry_from(self.path, a, p.path_noise_m, p.min_segment_m)
+            v_max = None if a is None or a.v_max_mps is None else self.geometry.per_point(a.v_max_mps, "v_max_mps")
+            self.planner = LocalPlanner(self.geometry, p, v_max_mps=v_max)
+        return self.geometry, self.planner
+
+    def _grade_at(self, profile: SpeedProfile) -> np.ndarray | None:
+        a, g = self._attributes(), self.geometry
+        if a is None or a.grade_rad is None or g is None:
+            return None
+        return np.interp(profile.s_m, g.s_m, a.grade_rad[g.input_index])
+
+    def on_odom(self, msg: Odometry) -> None:
+        odom = convert.odom_from_msg(msg)
+        if self.previous is not None:
+            last_t, _, last_msg = self.previous
+            if abs(odom.t_s - last_t) <= convert.STAMP_TOLERANCE_S:
+                self.publish(self.pub, last_msg)  # the same sample again: a late subscriber may need the plan
+                return
+            if odom.t_s < last_t:
+                if last_t - odom.t_s < JUMP_BACK_RESET_S:
+                    raise ValueError(f"odometry stamp {odom.t_s:.3f} s is before the last plan's {last_t:.3f} s")
+                self.previous, self.s_near = None, None  # the source restarted
+            elif odom.t_s < last_t + 1.0 / self.params.rate_hz - convert.STAMP_TOLERANCE_S:
+                return
+        if self.path is None:
+            self.warn("no path", "odometry but no local path yet: not planning")
+            return
+        if self.path.frame_id != msg.header.frame_id:
+            self.warn("frames", f"odometry frame {msg.header.frame_id!r} != path frame {self.path.frame_id!r}")
+        started = time.perf_counter()
+        g, planner = self._planner()
+        s_now = convert.arc_length_on_path_m(odom.x_m, odom.y_m, g.x_m, g.y_m, g.s_m, self.s_near)
+        p = self.params
+        if s_now > g.s_m[-1] + p.min_segment_m:  # past the stop at the end: brake to it (as sim.drive)
+            out = convert.uniform_speed_profile_msg(braking_speeds_mps(odom.v_mps, p.d_max_mps2, p.dt_s), p.dt_s,
+                                                    odom.t_s, self.path.frame_id)
+            self.previous, self.s_near = (odom.t_s, convert.speed_profile_from_msg(out).profile, out), s_now
+            self.publish(self.pub, out)
+            self.warn("past end", f"vehicle {s_now - g.s_m[-1]:.2f} m past the end of the path: braking")
+            return
+        a_now = 0.0
+        if self.previous is not None and odom.v_mps > 0.0:
+            a_now = stitched_acceleration_mps2(self.previous[1], odom.t_s - self.previous[0], p.dt_s)
+        try:
+            profile = planner.plan_from(s_now, odom.v_mps, a_now)
+        except ValueError as exc:
+            self.warn("replan", f"plan from a = {a_now:.3f} m/s^2 failed ({exc}); replanning from a = 0")
+            profile = planner.plan_from(s_now, odom.v_mps, 0.0)
+        if self.path.depart_t_s > odom.t_s + convert.STAMP_TOLERANCE_S:
+            profile = delayed(profile, self.path.depart_t_s - odom.t_s)
+        out = convert.speed_profile_msg(profile, odom.t_s, self.path.frame_id, s_now - g.s_m[0],
+                                        time.perf_counter() - started, self._grade_at(profile))
+        self.previous, self.s_near = (odom.t_s, profile, out), s_now
+        self.publish(self.pub, out)
+        self.count("plans")
+        self.set_status(DiagnosticStatus.OK if profile.initial_speed_feasible else DiagnosticStatus.WARN,
+                        profile.message or "planning")
+
+    def diagnostic_values(self) -> dict[str, object]:
+        last = self.previous
+        return {"last_plan_stamp_s": last[0] if last else "none", "path_poses": 0 if self.path is None else
+                self.path.x_m.size, "last_solve_time_s": last[2].solve_time_s if last else "none"}
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SpeedPlannerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

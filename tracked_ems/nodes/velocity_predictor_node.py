@@ -1,0 +1,143 @@
+"""velocity_predictor: the speed forecast over the EMS horizon, once per sample period (1 Hz).
+
+Subscribes /vehicle/odom (the speed history: one sample per ``dt_s`` of odometry time) and
+/planning/speed_profile; publishes /ems/velocity_forecast. The forecast for a sample is made
+when the profile planned from that sample (or a later one) has arrived, or after
+``node.input_wait_s`` of wall time with the latest profile; a predictor that needs the plan
+and has none publishes an invalid forecast (the EMS falls back). Parameters:
+tracked_ems.prediction.params.PredictorParams 1:1 (config/velocity_predictor.yaml), plus node.*.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from nav_msgs.msg import Odometry
+
+from tracked_ems.nodes import convert
+from tracked_ems.nodes.common import (
+    QOS_COMMAND,
+    QOS_STATE,
+    TOPIC_FORECAST,
+    TOPIC_ODOM,
+    TOPIC_PROFILE,
+    GraphNode,
+    run_node,
+)
+from tracked_ems.nodes.parameters import PREDICTOR_SPECS, TIMING_SPECS, DataclassParameters, NodeTiming
+from tracked_ems.prediction.base import Predictor
+from tracked_ems.prediction.params import PredictorParams, load_predictor_params
+from tracked_ems.prediction.registry import load_predictor
+from tracked_ems_msgs.msg import SpeedProfile, VelocityForecast
+
+JUMP_BACK_RESET_S = 5.0  # odometry this far back in time: a restarted source, start a new history
+WATCHDOG_PERIOD_S = 0.02
+
+
+class VelocityPredictorNode(GraphNode):
+    def __init__(self) -> None:
+        super().__init__("velocity_predictor")
+        self.params = self.parameters(PredictorParams, load_predictor_params(), PREDICTOR_SPECS)
+        self.timing = self.parameters(NodeTiming, NodeTiming(), TIMING_SPECS, prefix="node.")
+        self.predictor: Predictor = load_predictor(self.params.predictor, self.params)
+        self.history: deque[tuple[float, float]] = deque(maxlen=self.params.history_steps)
+        self.profile: convert.ProfileSample | None = None
+        self.pending: tuple[float, float] | None = None  # (sample stamp, wall time) still to forecast
+        self.last: tuple[float, VelocityForecast] | None = None
+        self.profile_seen = False
+        self.predict_time_s = 0.0
+        self.pub = self.create_publisher(VelocityForecast, TOPIC_FORECAST, QOS_COMMAND)
+        self.create_subscription(Odometry, TOPIC_ODOM, self.guarded(self.on_odom, TOPIC_ODOM), QOS_STATE)
+        self.create_subscription(SpeedProfile, TOPIC_PROFILE, self.guarded(self.on_profile, TOPIC_PROFILE),
+                                 QOS_COMMAND)
+        self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
+        self.set_status(DiagnosticStatus.WARN, "no odometry yet")
+        self.log.info(f"predictor {self.predictor.name}: H_h {self.params.history_steps}, H_p "
+                      f"{self.params.horizon_steps}, dt {self.params.dt_s} s")
+
+    def apply_parameters(self, group: DataclassParameters[Any]) -> None:
+        if group.cls is PredictorParams:
+            self.params = group.value
+            self.predictor = load_predictor(self.params.predictor, self.params)
+            self.history = deque(self.history, maxlen=self.params.history_steps)
+        else:
+            self.timing = group.value
+
+    def on_odom(self, msg: Odometry) -> None:
+        odom = convert.odom_from_msg(msg)
+        tol = convert.STAMP_TOLERANCE_S
+        if self.history:
+            last_t = self.history[-1][0]
+            if odom.t_s < last_t - tol:
+                if last_t - odom.t_s < JUMP_BACK_RESET_S:
+                    raise ValueError(f"odometry stamp {odom.t_s:.3f} s is before the last sample's {last_t:.3f} s")
+                self.history.clear()
+                self.pending = None
+            elif odom.t_s < last_t + self.params.dt_s - tol:
+                if self.last is not None and abs(self.last[0] - odom.t_s) <= tol:
+                    self.publish(self.pub, self.last[1])  # the same sample again: resend its forecast
+                return
+        self.history.append((odom.t_s, odom.v_mps))
+        self.pending = (odom.t_s, time.monotonic())
+        self.try_forecast()
+
+    def on_profile(self, msg: SpeedProfile) -> None:
+        sample = convert.speed_profile_from_msg(msg)
+        if self.profile is not None and sample.t_s < self.profile.t_s - convert.STAMP_TOLERANCE_S:
+            raise ValueError(f"speed profile stamp {sample.t_s:.3f} s is before the last {self.profile.t_s:.3f} s")
+        self.profile, self.profile_seen = sample, True
+        self.try_forecast()
+
+    def watchdog(self) -> None:
+        if self.pending is not None:
+            wait = self.timing.input_wait_s if self.profile_seen else self.timing.startup_wait_s
+            if time.monotonic() - self.pending[1] > wait:
+                self.try_forecast(force=True)
+
+    def try_forecast(self, force: bool = False) -> None:
+        if self.pending is None:
+            return
+        t_sample = self.pending[0]
+        p = self.params
+        fresh = self.profile is not None and self.profile.t_s >= t_sample - convert.STAMP_TOLERANCE_S
+        if not fresh and not force:
+            return
+        plan = None if self.profile is None else convert.plan_speeds_mps(self.profile, t_sample, p.dt_s,
+                                                                           p.horizon_steps)
+        speeds = np.array([v for _, v in self.history])
+        sample = convert.ForecastSample(t_sample, self.predictor.name, p.dt_s, float(speeds[-1]),
+                                        np.zeros(0), np.zeros(0) if plan is None else plan)
+        if plan is None and self.predictor.uses_plan:
+            out = convert.forecast_msg(sample, valid=False, invalid_reason="no speed profile")
+            self.warn("no plan", f"{self.predictor.name} needs the speed profile and none arrived")
+        else:
+            started = time.perf_counter()
+            forecast = self.predictor.predict(speeds, plan)
+            self.predict_time_s = time.perf_counter() - started
+            out = convert.forecast_msg(convert.ForecastSample(t_sample, sample.predictor, p.dt_s, sample.v_now_mps,
+                                                              forecast, sample.v_plan_mps))
+            if not fresh:
+                self.count("forecasts_without_fresh_profile")
+        self.pending, self.last = None, (t_sample, out)
+        self.publish(self.pub, out)
+        self.count("forecasts")
+        self.set_status(DiagnosticStatus.OK if fresh else DiagnosticStatus.WARN,
+                        "forecasting" if fresh else "speed profile stale")
+
+    def diagnostic_values(self) -> dict[str, object]:
+        return {"predictor": self.predictor.name, "history_samples": len(self.history),
+                "last_forecast_stamp_s": self.last[0] if self.last else "none",
+                "last_predict_time_s": self.predict_time_s}
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(VelocityPredictorNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
