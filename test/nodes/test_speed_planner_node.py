@@ -1,0 +1,85 @@
+"""The speed_planner node's planning, called in-process (no DDS): its plans from the plant
+simulator's local path equal the offline driver's own plans, stop, dwell and all."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
+
+from tracked_ems.nodes import convert  # noqa: E402
+from tracked_ems.nodes.speed_planner_node import (  # noqa: E402
+    braking_speeds_mps,
+    delayed,
+    stitched_acceleration_mps2,
+)
+from tracked_ems.planning.speed_planner import SpeedProfile  # noqa: E402
+
+
+def profile(v: list[float], t: list[float]) -> SpeedProfile:
+    n = len(v)
+    return SpeedProfile(np.arange(n, dtype=float), np.array(v), np.zeros(n), np.array(t), np.zeros(n), np.array(v), 1,
+                        True, True, False, "")
+
+
+def test_stitched_acceleration_is_the_central_difference_of_the_last_plan():
+    p = profile([2.0, 3.0, 5.0], [0.0, 1.0, 2.0])
+    assert stitched_acceleration_mps2(p, 1.0, 1.0) == pytest.approx((5.0 - 2.0) / 2.0)
+    assert stitched_acceleration_mps2(p, 0.5, 1.0) == pytest.approx((4.0 - 2.0) / 1.5)
+
+
+def test_delayed_profile_stands_first():
+    d = delayed(profile([0.0, 1.0, 2.0], [0.0, 1.0, 2.0]), 3.0)
+    assert d.t_s.tolist() == [0.0, 3.0, 4.0, 5.0] and d.v_mps.tolist() == [0.0, 0.0, 1.0, 2.0]
+    assert d.s_m.tolist() == [0.0, 0.0, 1.0, 2.0]
+
+
+def test_braking_speeds_reach_standstill():
+    assert braking_speeds_mps(3.0, 1.5, 1.0).tolist() == [3.0, 1.5, 0.0, 0.0]
+
+
+@pytest.fixture(scope="module")
+def planner_node():
+    import rclpy
+
+    from tracked_ems.nodes.speed_planner_node import SpeedPlannerNode
+
+    rclpy.init(args=[])
+    node = SpeedPlannerNode()
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_node_plans_equal_the_drivers_own(planner_node) -> None:  # type: ignore[no-untyped-def]
+    """Through the messages plant_sim sends (path, attributes, odometry), the node's plans are the
+    driver's own to float precision: a start, the first stop, its
+    15 s dwell and the departure."""
+    from tracked_ems.sim.drive import PathDriver
+    from tracked_ems.sim.scenario import load_scenario
+
+    node = planner_node
+    sent: list[object] = []
+    node.publish = lambda _pub, msg: sent.append(msg)
+    driver = PathDriver(load_scenario("stop_and_go"), horizon_steps=20)
+    state, path, dwelt, worst = driver.initial_state(), None, 0, 0.0
+    for _ in range(60):
+        lp = driver.local_path(state, 300.0, 10.0)
+        if path is None or (lp.s_end_m, lp.ends_at_stop) != (path.s_end_m, path.ends_at_stop):
+            path = lp
+            attrs = convert.PathAttributes(state.t_s, lp.s_m, lp.curvature_1pm, lp.v_max_mps, lp.grade_rad)
+            node.on_attributes(convert.path_attributes_msg(attrs, "map"))
+            node.on_path(convert.path_msg(lp.x_m, lp.y_m, state.t_s, "map", state.t_s + lp.wait_s))
+        x, y, yaw = driver.pose_at(state.s_m)
+        node.on_odom(convert.odom_msg(state.t_s, x, y, yaw, state.v_mps, state.yaw_rate_radps, "map", "base_link"))
+        sample = convert.speed_profile_from_msg(sent[-1])
+        assert sample.t_s == state.t_s
+        own = driver.plan_speeds_mps(state)
+        worst = max(worst, float(np.max(np.abs(convert.plan_speeds_mps(sample, state.t_s, 1.0, 20) - own))))
+        dwelt += state.dwell_left_s > 0.0
+        state = driver.step(state, own)
+    assert dwelt >= 10, "the run should include the first stop's dwell"
+    assert worst < 1e-9
