@@ -75,3 +75,14 @@ def test_setpoints_stay_inside_envelopes_rate_limits_and_soc_window(demand, soc0
         state = replace(state, soc=soc, engine_speed_rpm=step.speed_end_rpm, t_s=state.t_s + 1.0)
         if decision.mode == Mode.MPC:
             assert LIM.soc_min - 1e-6 <= soc <= LIM.soc_max + 1e-6
+
+
+def test_reported_plan_starts_with_the_applied_control_and_spans_the_horizon():
+    mpc = Mpc(PT, replace(MpcParams(), horizon_steps=8, report_plan=True), DpGrid(12, 41))
+    inputs = EmsInputs(0.0, 0.7, 1511.0, np.array([30e3, 40e3, 10e3, -20e3, 5e3, 35e3, 50e3, 20e3]))
+    decision = mpc.decide(inputs, 1.0)
+    assert decision.mode == Mode.MPC
+    assert decision.soc_plan.size == 9 and decision.engine_speed_plan_rpm.size == 9
+    assert decision.generator_torque_plan_nm[0] == pytest.approx(decision.setpoint.generator_torque_nm)
+    assert decision.engine_speed_plan_rpm[1] == pytest.approx(decision.setpoint.engine_speed_rpm)
+    assert np.all(np.abs(np.diff(decision.engine_speed_plan_rpm)) <= LIM.engine_speed_rate_max_rpm_per_s + 1e-6)

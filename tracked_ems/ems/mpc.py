@@ -17,7 +17,7 @@ a demand the genset and battery cannot meet gives the best-effort setpoint (full
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +43,7 @@ class MpcParams:
     soc_pull_g_per_soc2: float = 20000.0  # terminal: soft quadratic pull to SOC_target
     w_fuel: float = 1.0  # eq4: weight of fuel (g)
     w_soc_per_s: float = 2000.0  # eq4: weight of (SOC - target)^2 per second
+    report_plan: bool = False  # also roll the optimum out over the horizon (SOC and control plans)
 
     def __post_init__(self) -> None:
         if self.horizon_steps < 1:
@@ -125,6 +126,17 @@ class Mpc:
             setpoint = gs.setpoint_for_power(inputs.engine_speed_rpm, gs.power_max_w, dt_s)
             return Decision(setpoint, Mode.BEST_EFFORT, gs.power_max_w, elapsed,
                             "demand beyond genset + battery limits: full genset power")
-        return Decision(GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm), Mode.MPC, choice.p_gen_w,
-                        elapsed, cost_fuel_g=choice.fuel_g, cost_soc=choice.cost - choice.fuel_g,
-                        soc_plan=np.array([inputs.soc, choice.soc_next]))
+        decision = Decision(GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm), Mode.MPC,
+                            choice.p_gen_w, elapsed, cost_fuel_g=choice.fuel_g, cost_soc=choice.cost - choice.fuel_g,
+                            soc_plan=np.array([inputs.soc, choice.soc_next]))
+        if not self.params.report_plan:
+            return decision
+        rest = self.engine.rollout(ctg, forecast[1:horizon], choice.soc_next, choice.end_speed_rpm, self.stage_cost)
+        return replace(
+            decision,
+            soc_plan=np.concatenate([[inputs.soc], rest.soc]),
+            engine_speed_plan_rpm=np.concatenate([[inputs.engine_speed_rpm], rest.engine_speed_rpm]),
+            generator_torque_plan_nm=np.concatenate([[choice.generator_torque_nm], rest.generator_torque_nm]),
+            p_gen_plan_w=np.concatenate([[choice.p_gen_w], rest.p_gen_w]),
+            solve_time_s=time.perf_counter() - started,
+        )
