@@ -139,6 +139,7 @@ MPC_SPECS = {
     "soc_pull_g_per_soc2": ParamSpec("terminal cost: quadratic pull to the SOC target [g]", 0.0, BIG),
     "w_fuel": ParamSpec("eq. 4: weight of fuel", 0.0, BIG),
     "w_soc_per_s": ParamSpec("eq. 4: weight of (SOC - target)^2 per second", 0.0, BIG),
+    "report_plan": ParamSpec("roll the optimum out over the horizon for /ems/decision"),
 }
 RULE_SPECS = {"soc_gain_w": ParamSpec("rule: extra genset power per unit SOC below target [W]", 0.0, BIG)}
 DP_GRID_SPECS = {
