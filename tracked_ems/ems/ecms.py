@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from tracked_ems.ems.dp import DpEngine, DpGrid
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
 from tracked_ems.model.powertrain import Powertrain
 
 
@@ -36,8 +36,7 @@ class Ecms:
         cost = np.where(np.isnan(cost), np.inf, cost)
         best = int(np.argmin(cost))
         if not np.isfinite(cost[best]):
-            setpoint = genset.setpoint_for_power(inputs.engine_speed_rpm, genset.power_max_w, dt_s)
-            return Decision(setpoint, Mode.BEST_EFFORT, genset.power_max_w, reason="no feasible power level")
+            return best_effort(genset, inputs.engine_speed_rpm, dt_s, "no feasible power level")
         target = float(self.engine.power_grid_w[best])
         return Decision(genset.setpoint_for_power(inputs.engine_speed_rpm, target, dt_s), Mode.MPC, target,
                         cost_fuel_g=float(self.fuel_g[best]))

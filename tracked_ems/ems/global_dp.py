@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from tracked_ems.config import load_params
 from tracked_ems.ems.dp import CostToGo, DpEngine, DpGrid, load_dp_grid
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 
@@ -84,7 +84,8 @@ class GlobalDp:
         coarse = self._solve(lo, hi, self.params.coarse_soc_points)
         path = self.engine.rollout(coarse, self.p_req_w, soc0, speed0)
         margin = self.params.band_margin_soc
-        lo, hi = np.nanmin(path.soc) - margin, np.nanmax(path.soc) + margin
+        lo = min(float(np.nanmin(path.soc)), soc_final) - margin
+        hi = max(float(np.nanmax(path.soc)), soc_final) + margin
         for _ in range(3):
             lo, hi = max(lo, lim.soc_min), min(hi, lim.soc_max)
             self.cost_to_go: CostToGo = self._solve(lo, hi, self.params.soc_points)
@@ -111,9 +112,9 @@ class GlobalDp:
             ctg.values[k + 1], ctg.soc_grid, float(self.p_req_w[k]), inputs.soc, inputs.engine_speed_rpm
         )
         if choice is None:
-            gs = self.engine.powertrain.genset
-            setpoint = gs.setpoint_for_power(inputs.engine_speed_rpm, gs.power_max_w, dt_s)
-            return Decision(setpoint, Mode.BEST_EFFORT, gs.power_max_w, reason="no feasible DP control")
+            return best_effort(
+                self.engine.powertrain.genset, inputs.engine_speed_rpm, dt_s, "no feasible DP control"
+            )
         return Decision(
             GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm),
             Mode.MPC,

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from tracked_ems.config import load_params
 from tracked_ems.ems.dp import DpEngine, DpGrid, StageCost, load_dp_grid
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 
@@ -122,10 +122,8 @@ class Mpc:
                                     self.stage_cost)
         elapsed = time.perf_counter() - started
         if choice is None:
-            gs = self.powertrain.genset
-            setpoint = gs.setpoint_for_power(inputs.engine_speed_rpm, gs.power_max_w, dt_s)
-            return Decision(setpoint, Mode.BEST_EFFORT, gs.power_max_w, elapsed,
-                            "demand beyond genset + battery limits: full genset power")
+            return best_effort(self.powertrain.genset, inputs.engine_speed_rpm, dt_s,
+                               "demand beyond genset + battery limits: full genset power", elapsed)
         decision = Decision(GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm), Mode.MPC,
                             choice.p_gen_w, elapsed, cost_fuel_g=choice.fuel_g, cost_soc=choice.cost - choice.fuel_g,
                             soc_plan=np.array([inputs.soc, choice.soc_next]))

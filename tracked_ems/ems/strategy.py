@@ -9,7 +9,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from tracked_ems.model.genset import GensetSetpoint
+from tracked_ems.model.genset import Genset, GensetSetpoint
 
 FloatArray = NDArray[np.float64]
 
@@ -53,6 +53,13 @@ class Decision:
     engine_speed_plan_rpm: FloatArray = field(default_factory=lambda: np.zeros(0))
     generator_torque_plan_nm: FloatArray = field(default_factory=lambda: np.zeros(0))
     p_gen_plan_w: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+
+def best_effort(genset: Genset, engine_speed_rpm: float, dt_s: float, reason: str,
+                solve_time_s: float = 0.0) -> Decision:
+    """Demand beyond what genset + battery can deliver: the most power within limits, flagged."""
+    setpoint = genset.setpoint_for_power(engine_speed_rpm, genset.power_max_w, dt_s)
+    return Decision(setpoint, Mode.BEST_EFFORT, genset.power_max_w, solve_time_s, reason)
 
 
 class Strategy(Protocol):
