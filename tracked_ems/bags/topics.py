@@ -34,6 +34,10 @@ INPUT_TOPICS: tuple[str, ...] = (
 OPTIONAL_INPUT_TOPICS: frozenset[str] = frozenset({"/planning/local_path_speed_limits"})
 REQUIRED_INPUT_TOPICS: tuple[str, ...] = tuple(t for t in INPUT_TOPICS if t not in OPTIONAL_INPUT_TOPICS)
 
+# Published transient-local by the graph (nodes.common QOS_LATCHED): the recorder subscribes
+# them transient-local from the start, so a path sent before it matched is still recorded.
+LATCHED_TOPICS: frozenset[str] = frozenset({"/planning/local_path", "/planning/local_path_speed_limits"})
+
 SETPOINT_TOPIC = "/ems/genset_setpoint"
 DECISION_TOPIC = "/ems/decision"
 CLOCK_TOPIC = "/clock"

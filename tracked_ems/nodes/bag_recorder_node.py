@@ -7,11 +7,13 @@ discovered later, minus ``exclude_topics``), ``queue_depth``, ``discovery_period
 ``flush_period_s``; ``use_sim_time`` stamps messages with /clock time, otherwise with the
 middleware's receive time.
 
-QoS: subscriptions start reliable/volatile (matches every reliable publisher, from its
-first message). When discovery shows the publishers are all transient-local and
-nothing has arrived yet, the subscription is redone transient-local to get the latched
-message; a best-effort publisher makes it best-effort. The publishers' offered QoS is
-stored per topic in the bag (the player offers the same).
+QoS: subscriptions start reliable; volatile, except the graph's latched topics (the
+local path), which start transient-local so a path sent before the recorder matched is
+still recorded. Discovery adapts them to the publishers: all transient-local and nothing
+received yet -> transient-local (get the latched message); any volatile publisher ->
+volatile (a transient-local reader would not match it); any best-effort publisher ->
+best-effort. The publishers' offered QoS is stored per topic in the bag (the player
+offers the same).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from rclpy.utilities import try_shutdown
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from tracked_ems.bags.recorder import BagWriter, WrittenBag
-from tracked_ems.bags.topics import GRAPH_TOPICS, INFRASTRUCTURE_TOPICS, message_class
+from tracked_ems.bags.topics import GRAPH_TOPICS, INFRASTRUCTURE_TOPICS, LATCHED_TOPICS, message_class
 from tracked_ems.bags.typestore import typestore
 
 INFINITE_NS = 2**63 - 1
@@ -109,9 +111,9 @@ class BagRecorderNode(Node):
         self.types: dict[str, str] = {}
         self.received: dict[str, int] = {}
         self.skipped: set[str] = set()  # topics whose type cannot be recorded
-        for topic in listed or list(GRAPH_TOPICS):
+        for topic in listed or [t for t in GRAPH_TOPICS if t not in self.exclude]:
             if topic in GRAPH_TOPICS:
-                self._subscribe(topic, GRAPH_TOPICS[topic], self._default_qos())
+                self._subscribe(topic, GRAPH_TOPICS[topic], self._default_qos(topic))
         self.wanted = set(listed) if listed else None
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(self.get_parameter("discovery_period_s").value), self._discover, clock=wall)
@@ -121,8 +123,10 @@ class BagRecorderNode(Node):
         self._discover()
         self.log.info(f"recording to {self.bag.path}: {', '.join(sorted(self.subs))}")
 
-    def _default_qos(self) -> QoSProfile:
-        return _qos(self.depth, ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)
+    def _default_qos(self, topic: str) -> QoSProfile:
+        latched = topic in LATCHED_TOPICS
+        return _qos(self.depth, ReliabilityPolicy.RELIABLE,
+                    DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)  # fmt: skip
 
     def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
         if msgtype not in typestore().fielddefs:
@@ -149,12 +153,13 @@ class BagRecorderNode(Node):
     def _discover(self) -> None:
         """Subscribe newly seen topics; adapt QoS to the publishers (module docstring)."""
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.exclude or topic in self.skipped or len(types) != 1:
+            if topic in self.skipped or len(types) != 1:
                 continue
-            if self.wanted is not None and topic not in self.wanted:
+            wanted = topic in self.wanted if self.wanted is not None else topic not in self.exclude
+            if not wanted:
                 continue
             if topic not in self.subs:
-                self._subscribe(topic, types[0], self._default_qos())
+                self._subscribe(topic, types[0], self._default_qos(topic))
                 self.log.info(f"discovered {topic} ({types[0]})")
             if topic not in self.subs:
                 continue
