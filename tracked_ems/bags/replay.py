@@ -215,8 +215,6 @@ def replay_bag(
     tolerance: Tolerance | None = None,
 ) -> ReplayResult:
     """Replay ``path`` through the headless graph; with ``compare`` also diff the setpoints."""
-    from rclpy.serialization import deserialize_message
-
     started = time.perf_counter()
     reader = BagReader(path)
     required = {t: GRAPH_TOPICS[t] for t in REQUIRED_INPUT_TOPICS if t != PATH_TOPIC}
@@ -234,6 +232,8 @@ def replay_bag(
     classes = {t: message_class(GRAPH_TOPICS[t]) for t in inputs}
     counts = dict.fromkeys(inputs, 0)
     with HeadlessGraph(ros_args) as graph:
+        from rclpy.serialization import deserialize_message
+
         loop_started = time.perf_counter()
         for raw in reader.raw_messages(inputs):
             graph.feed(raw.topic, deserialize_message(raw.data, classes[raw.topic]))

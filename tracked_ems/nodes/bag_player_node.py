@@ -6,7 +6,9 @@ Parameters: ``bag`` (required), ``topics`` (default: the four input topics), ``r
 (×, bag seconds per wall second), ``start_offset_s`` / ``end_offset_s`` (window from
 the bag's first message; end 0 = to the end), ``clock`` and ``clock_hz`` (wall rate of
 /clock between messages; /clock also steps to each message's time just before it),
-``wait_for_subscribers_s`` (start once every topic has a subscriber, or after this).
+``wait_for_subscribers_s`` (start once every topic has a subscriber, or after this) and
+``wait_for_nodes`` (names: also wait until these nodes are up and every subscription on
+the played topics is matched, so no node misses the first messages).
 Exits 0 when the window has been played, 2 on a bad bag or parameter, 130 on a signal.
 """
 
@@ -21,7 +23,9 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.duration import Duration
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -55,6 +59,11 @@ class BagPlayerNode(Node):
             "clock_hz", 100.0, _range("/clock rate between messages [1/s wall]", 1.0, 1000.0)
         )
         self.declare_parameter("wait_for_subscribers_s", 5.0, _range("wait for subscribers [s]", 0.0, 600.0))
+        self.declare_parameter(
+            "wait_for_nodes",
+            Parameter.Type.STRING_ARRAY,
+            ParameterDescriptor(description="nodes to wait for"),
+        )
 
         path = str(self.get_parameter("bag").value)
         if not path:
@@ -71,6 +80,10 @@ class BagPlayerNode(Node):
             self.log.warning(note)
         self.clock_period_s = 1.0 / float(self.get_parameter("clock_hz").value)
         self.wait_s = float(self.get_parameter("wait_for_subscribers_s").value)
+        try:
+            self.wait_nodes = set(self.get_parameter("wait_for_nodes").value or [])
+        except ParameterUninitializedException:  # a typed parameter without a default: not given
+            self.wait_nodes = set()
         self.pubs: dict[str, Publisher] = {
             topic: self.create_publisher(message_class(msgtype), topic, _qos(self.playback.qos[topic]))
             for topic, msgtype in self.playback.types.items()
@@ -85,12 +98,23 @@ class BagPlayerNode(Node):
     def wait_for_subscribers(self, stop: list[int]) -> None:
         deadline = time.monotonic() + self.wait_s
         while not stop and time.monotonic() < deadline:
-            if all(p.get_subscription_count() > 0 for p in self.pubs.values()):
+            if self._all_matched():
                 return
             time.sleep(0.02)
         lonely = [t for t, p in self.pubs.items() if p.get_subscription_count() == 0]
-        if lonely and self.wait_s > 0:
-            self.log.warning(f"starting without subscribers on {', '.join(lonely)}")
+        missing = self.wait_nodes - set(self.get_node_names())
+        if (lonely or missing) and self.wait_s > 0:
+            self.log.warning(f"starting without subscribers on {', '.join(lonely) or '-'}; nodes missing: "
+                             f"{', '.join(sorted(missing)) or '-'}")  # fmt: skip
+
+    def _all_matched(self) -> bool:
+        if not all(p.get_subscription_count() > 0 for p in self.pubs.values()):
+            return False
+        if not self.wait_nodes:
+            return True
+        if not self.wait_nodes <= set(self.get_node_names()):
+            return False
+        return all(p.get_subscription_count() >= self.count_subscribers(t) for t, p in self.pubs.items())
 
     def play(self, stop: list[int]) -> dict[str, Any]:
         """Publish the window in real time × rate; return counts and the worst lateness."""
