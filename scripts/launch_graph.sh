@@ -79,26 +79,23 @@ node_args() {  # node_args NAME: the ROS arguments every node gets
     return 0
 }
 
-stopping=0
-stop_all() {  # SIGINT every live node (newest first), then SIGTERM / SIGKILL what is left
-    stopping=1
-    local sig name pid deadline
-    for sig in INT TERM KILL; do
+stop_all() {  # SIGTERM every live node (newest first), wait up to 10 s, then SIGKILL what is left
+    # (TERM, not INT: a non-interactive shell starts background jobs with SIGINT ignored, so a
+    # node still importing would miss an INT; every node handles both the same way)
+    local sig name pid
+    for sig in TERM KILL; do
         for ((i = ${#order[@]} - 1; i >= 0; i--)); do
-            name="${order[$i]}" pid="${pids[$name]}"
+            pid="${pids[${order[$i]}]}"
             kill -0 "$pid" 2>/dev/null && kill -s "$sig" "$pid" 2>/dev/null || true
         done
-        deadline=$((SECONDS + 10))
+        local alive=0
         for name in "${order[@]}"; do
             pid="${pids[$name]}"
-            while kill -0 "$pid" 2>/dev/null && ((SECONDS < deadline)); do
-                wait "$pid" 2>/dev/null || true
-            done
+            timeout 10 tail --pid="$pid" -f /dev/null 2>/dev/null || true  # until it exits, 10 s at most
+            if kill -0 "$pid" 2>/dev/null; then alive=1; else wait "$pid" 2>/dev/null || true; fi
         done
-        local alive=0
-        for name in "${order[@]}"; do kill -0 "${pids[$name]}" 2>/dev/null && alive=1; done
         ((alive)) || break
-        echo "launch_graph: nodes still running after SIG$sig, sending the next signal" >&2
+        echo "launch_graph: nodes still running after SIG$sig, sending SIGKILL" >&2
     done
 }
 on_signal() {

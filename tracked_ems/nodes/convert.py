@@ -548,10 +548,10 @@ def arc_length_on_path_m(x_m: float, y_m: float, path_x_m: ArrayLike, path_y_m: 
     u_max[-1] = np.inf  # past the last point: s beyond the end (the caller can tell it overshot)
     u = np.clip(((x_m - x0) * dx + (y_m - y0) * dy) / length_sq, 0.0, u_max)
     dist_sq = (x0 + u * dx - x_m) ** 2 + (y0 + u * dy - y_m) ** 2
+    s_candidate = s0 + u * ds
     if near_s_m is not None:
         behind, ahead = search_m
-        outside = (ps[1:] < near_s_m - behind) | (s0 > near_s_m + ahead)
+        outside = (s_candidate < near_s_m - behind) | (s_candidate > near_s_m + ahead)
         if not outside.all():
             dist_sq = np.where(outside, np.inf, dist_sq)
-    i = int(np.argmin(dist_sq))
-    return float(s0[i] + u[i] * ds[i])
+    return float(s_candidate[int(np.argmin(dist_sq))])

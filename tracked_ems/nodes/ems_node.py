@@ -194,7 +194,11 @@ class EmsNode(GraphNode):
             decision, p_req = self.control(t_s, directive)
             decision, over = self.supervisor.accept(decision, t_s)
         soc = self.battery.soc if self.battery is not None else math.nan
-        setpoint = convert.setpoint_msg(decision, t_s, decision.p_gen_target_w)
+        power = decision.p_gen_target_w
+        if not math.isfinite(power):  # hold / safe idle: the power at the commanded point
+            sp = decision.setpoint
+            power = float(self.powertrain.genset.electric_power_w(sp.engine_speed_rpm, sp.generator_torque_nm))
+        setpoint = convert.setpoint_msg(decision, t_s, power)
         self.last = (t_s, setpoint, convert.decision_msg(decision, t_s, soc, p_req, "" if f is None else f.predictor,
                                                          self.dt, over))
         self.due_since = None

@@ -41,8 +41,6 @@ from tracked_ems.planning.resample import speed_at_times
 from tracked_ems.planning.speed_planner import SpeedProfile
 from tracked_ems_msgs.msg import SpeedProfile as SpeedProfileMsg
 
-JUMP_BACK_RESET_S = 5.0  # odometry this far back in time: a restarted source, start over
-
 
 def delayed(profile: SpeedProfile, wait_s: float) -> SpeedProfile:
     """The same profile starting ``wait_s`` later: the vehicle stands at its first point until then."""
@@ -132,10 +130,8 @@ class SpeedPlannerNode(GraphNode):
                 self.publish(self.pub, last_msg)  # the same sample again: a late subscriber may need the plan
                 return
             if odom.t_s < last_t:
-                if last_t - odom.t_s < JUMP_BACK_RESET_S:
-                    raise ValueError(f"odometry stamp {odom.t_s:.3f} s is before the last plan's {last_t:.3f} s")
-                self.previous, self.s_near = None, None  # the source restarted
-            elif odom.t_s < last_t + 1.0 / self.params.rate_hz - convert.STAMP_TOLERANCE_S:
+                raise ValueError(f"odometry stamp {odom.t_s:.3f} s is before the last plan's {last_t:.3f} s")
+            if odom.t_s < last_t + 1.0 / self.params.rate_hz - convert.STAMP_TOLERANCE_S:
                 return
         if self.path is None:
             self.warn("no path", "odometry but no local path yet: not planning")

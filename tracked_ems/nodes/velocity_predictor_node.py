@@ -35,7 +35,6 @@ from tracked_ems.prediction.params import PredictorParams, load_predictor_params
 from tracked_ems.prediction.registry import load_predictor
 from tracked_ems_msgs.msg import SpeedProfile, VelocityForecast
 
-JUMP_BACK_RESET_S = 5.0  # odometry this far back in time: a restarted source, start a new history
 WATCHDOG_PERIOD_S = 0.02
 
 
@@ -74,11 +73,8 @@ class VelocityPredictorNode(GraphNode):
         if self.history:
             last_t = self.history[-1][0]
             if odom.t_s < last_t - tol:
-                if last_t - odom.t_s < JUMP_BACK_RESET_S:
-                    raise ValueError(f"odometry stamp {odom.t_s:.3f} s is before the last sample's {last_t:.3f} s")
-                self.history.clear()
-                self.pending = None
-            elif odom.t_s < last_t + self.params.dt_s - tol:
+                raise ValueError(f"odometry stamp {odom.t_s:.3f} s is before the last sample's {last_t:.3f} s")
+            if odom.t_s < last_t + self.params.dt_s - tol:
                 if self.last is not None and abs(self.last[0] - odom.t_s) <= tol:
                     self.publish(self.pub, self.last[1])  # the same sample again: resend its forecast
                 return

@@ -1,0 +1,124 @@
+"""Shared pieces of the node-graph tests: node command lines, a listener node in the test
+process, the offline reference run and the message limits the outputs must keep."""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from helpers import REPO_ROOT, wait_for
+
+BIN = Path(sys.executable).parent
+NODES = ("ems", "velocity_predictor", "speed_planner", "plant_sim")
+LAUNCH = REPO_ROOT / "scripts" / "launch_graph.sh"
+
+
+def node_cmd(name: str, **params: object) -> list[str]:
+    """The command line launch_graph.sh uses for node ``name``, plus node-specific overrides."""
+    cmd = [str(BIN / name), "--ros-args", "-p", "use_sim_time:=true"]
+    config = REPO_ROOT / "config" / f"{name}.yaml"
+    if config.exists():
+        cmd += ["--params-file", str(config)]
+    for key, value in params.items():
+        text = str(value).lower() if isinstance(value, bool) else str(value)
+        cmd += ["-p", f"{name}:{key}:={text}"]
+    return cmd
+
+
+class Listener:
+    """An rclpy node in the test process that keeps (wall time, message) of each topic it subscribes."""
+
+    def __init__(self, topics: dict[str, Any]) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from tracked_ems.nodes.common import QOS_COMMAND
+
+        if not rclpy.ok():
+            rclpy.init(args=[])
+        self.node = rclpy.create_node(f"test_listener_{id(self)}")
+        self.msgs: dict[str, list[tuple[float, Any]]] = {topic: [] for topic in topics}
+        for topic, cls in topics.items():
+            self.node.create_subscription(cls, topic, self._keeper(topic), QOS_COMMAND)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+
+    def _keeper(self, topic: str) -> Callable[[Any], None]:
+        return lambda msg: self.msgs[topic].append((time.monotonic(), msg))
+
+    def spin(self) -> None:
+        self.executor.spin_once(timeout_sec=0.02)
+
+    def wait(self, condition: Callable[[], Any], timeout_s: float, what: str) -> Any:
+        return wait_for(condition, timeout_s, what=what, step=self.spin)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def read_trace(path: Path) -> dict[str, np.ndarray]:
+    rows = list(csv.DictReader(path.open()))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "mode"} | {
+        "mode": np.array([r["mode"] for r in rows])}
+
+
+def offline_reference(scenario: str, predictor: str, steps: int, seed: int = 0) -> Any:
+    """``run_mpc`` on the first ``steps`` steps of the drive: what the graph must reproduce."""
+    from tracked_ems.ems.mpc import load_mpc_params
+    from tracked_ems.model.powertrain import load_powertrain
+    from tracked_ems.prediction.params import load_predictor_params
+    from tracked_ems.sim.drive import drive_scenario
+    from tracked_ems.sim.scenario import load_scenario
+    from tracked_ems.sim.strategies import run_mpc
+
+    horizon = max(load_predictor_params().horizon_steps, load_mpc_params().horizon_steps)
+    drive = drive_scenario(load_scenario(scenario), horizon_steps=horizon, seed=seed)
+    n = min(steps, drive.n_steps)
+    cut = replace(drive, t_s=drive.t_s[:n + 1], v_mps=drive.v_mps[:n + 1], s_m=drive.s_m[:n + 1],
+                  grade_rad=drive.grade_rad[:n], rolling_resistance=drive.rolling_resistance[:n],
+                  yaw_rate_radps=drive.yaw_rate_radps[:n], curvature_1pm=drive.curvature_1pm[:n],
+                  plan_mps=drive.plan_mps[:n])
+    return run_mpc(cut, load_powertrain(), predictor)
+
+
+def assert_matches_offline(trace: dict[str, np.ndarray], offline: Any, rel: float = 5e-3) -> dict[str, float]:
+    """Fuel and the SOC trace within ``rel`` of the offline run; returns the differences."""
+    n = trace["soc"].size
+    assert n == len(offline.records), f"graph ran {n} steps, offline {len(offline.records)}"
+    fuel_graph = float(np.sum(trace["fuel_rate_gps"] * trace["dt_s"]))
+    fuel_offline = offline.fuel_g
+    soc_off = offline.column("soc")
+    fuel_rel = abs(fuel_graph - fuel_offline) / fuel_offline
+    soc_rel = float(np.max(np.abs(trace["soc"] - soc_off) / soc_off))
+    assert fuel_rel <= rel, f"fuel {fuel_graph:.3f} g vs offline {fuel_offline:.3f} g ({fuel_rel:.2e})"
+    assert soc_rel <= rel, f"SOC trace differs by up to {soc_rel:.2e} (relative)"
+    return {"fuel_rel": fuel_rel, "soc_rel": soc_rel}
+
+
+def setpoint_limits() -> dict[str, float]:
+    from tracked_ems.model.powertrain import load_powertrain
+
+    pt = load_powertrain()
+    lim = pt.params.limits
+    return {"speed_min": lim.engine_speed_min_rpm, "speed_max": lim.engine_speed_max_rpm,
+            "torque_max": float(np.max(pt.genset.shaft_torque_max_nm(
+                np.linspace(lim.engine_speed_min_rpm, lim.engine_speed_max_rpm, 50))))}
+
+
+def assert_setpoints_inside_limits(setpoints: list[Any]) -> None:
+    lim = setpoint_limits()
+    assert setpoints, "no setpoints"
+    for msg in setpoints:
+        assert lim["speed_min"] - 1e-6 <= msg.engine_speed_rpm <= lim["speed_max"] + 1e-6, msg
+        assert -1e-6 <= msg.generator_torque_nm <= lim["torque_max"] + 1e-6, msg
+        assert np.isfinite(msg.genset_power_w), msg

@@ -1,0 +1,86 @@
+"""The four nodes as processes over DDS, started by scripts/launch_graph.sh: the graph
+reproduces the offline closed loop, stops cleanly, names a node that died, and two graphs at
+once (each on its own fresh domain id) do not cross-talk."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+from pathlib import Path
+
+import pytest
+from graph_helpers import LAUNCH, NODES, assert_matches_offline, offline_reference, read_trace
+from helpers import start_process, wait_for
+
+pytestmark = pytest.mark.integration
+pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
+
+SCENARIO = "stop_and_go"  # its first 2 min: a start, the first stop and its dwell, the departure
+
+
+def launch(out: Path, *args: str, env: dict[str, str] | None = None, name: str = "launch"):  # type: ignore[no-untyped-def]
+    return start_process([str(LAUNCH), "--out", str(out), *args], log_path=out.parent / f"{name}.log", env=env)
+
+
+def test_graph_equals_the_offline_loop(tmp_path: Path) -> None:
+    """Default predictor (CNN-LSTM, shipped weights), as fast as the lockstep allows: a setpoint
+    every control period, and fuel and SOC equal to `run_mpc` on the same scenario within 0.5 %."""
+    steps = 120
+    out = tmp_path / "graph"
+    proc = launch(out, "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0")
+    code = proc.wait(timeout_s=120)
+    assert code == 0, proc.tail()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps"] == steps
+    assert summary["setpoint_timeouts"] == 0 and summary["own_plan_steps"] == 0, summary
+    for node in NODES:
+        log = (out / "logs" / f"{node}.log").read_text()
+        assert "Traceback" not in log, log
+        if node != "plant_sim":
+            assert "shutting down" in log, f"{node} did not stop cleanly:\n{log}"
+    trace = read_trace(out / "trace.csv")
+    offline = offline_reference(SCENARIO, "cnn_lstm", steps)
+    diff = assert_matches_offline(trace, offline)
+    assert list(trace["mode"]) == [m.name.lower() for m in offline.modes]
+    print(f"graph vs offline over {steps} steps: fuel {diff['fuel_rel']:.2e}, SOC {diff['soc_rel']:.2e} (relative)")
+
+
+def test_launcher_names_the_node_that_died(tmp_path: Path) -> None:
+    out = tmp_path / "graph"
+    proc = launch(out, "--scenario", SCENARIO, "--duration", "30", "--set", "ems:mpc.horizon_steps:=0")
+    code = proc.wait(timeout_s=60)
+    assert code == 1
+    assert re.search(r"node ems died \(exit code 2\)", proc.output()), proc.output()
+    assert "horizon_steps" in (out / "logs" / "ems.log").read_text()
+
+
+def test_sigint_stops_every_node(tmp_path: Path) -> None:
+    out = tmp_path / "graph"
+    proc = launch(out, "--scenario", SCENARIO, "--rate", "25", "--set", "velocity_predictor:predictor:=markov")
+    log = out / "logs" / "plant_sim.log"
+    wait_for(lambda: log.exists() and "t = 100 s" in log.read_text(), 60, what="100 steps of the graph")
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout_s=40) == 130
+    for node in NODES:
+        assert "shutting down" in (out / "logs" / f"{node}.log").read_text(), node
+    assert not (out / "summary.json").exists()  # stopped before the end of the scenario
+
+
+def test_two_graphs_at_once_do_not_cross_talk(tmp_path: Path) -> None:
+    """Two launches with no ROS_DOMAIN_ID given pick distinct domains; each reproduces its own
+    seed's offline run (a graph hearing the other one's odometry or setpoints would not)."""
+    steps = 40
+    env = {"ROS_DOMAIN_ID": ""}  # not given: each launch reserves a free one
+    procs = {seed: launch(tmp_path / f"seed{seed}", "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0",
+                          "--seed", str(seed), "--set", "velocity_predictor:predictor:=markov", env=env,
+                          name=f"launch{seed}") for seed in (0, 1)}
+    domains = {}
+    for seed, proc in procs.items():
+        assert proc.wait(timeout_s=120) == 0, proc.tail()
+        domains[seed] = re.search(r"ROS_DOMAIN_ID=(\d+)", proc.output()).group(1)  # type: ignore[union-attr]
+    assert domains[0] != domains[1]
+    traces = {seed: read_trace(tmp_path / f"seed{seed}" / "trace.csv") for seed in procs}
+    for seed, trace in traces.items():
+        assert_matches_offline(trace, offline_reference(SCENARIO, "markov", steps, seed=seed))
+    assert traces[0]["v_mps"].tolist() != traces[1]["v_mps"].tolist()  # the seeds do drive differently
