@@ -1,0 +1,212 @@
+"""Bad input and bad parameters over real DDS: malformed messages on every input topic kill no
+node, each is warned about (throttled) and the outputs stay inside their limits; out-of-range
+parameters are rejected at start and on a runtime set."""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from graph_helpers import Listener, assert_setpoints_inside_limits, node_cmd
+from helpers import Proc, start_process
+
+pytestmark = pytest.mark.integration
+pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
+
+INJECTED = "injected"  # frame_id of the test's own (bad) messages, so its listener can tell them apart
+
+
+class Graph:
+    def __init__(self, procs: dict[str, Proc], listener: Listener) -> None:
+        self.procs, self.listener = procs, listener
+
+    def outputs(self, topic: str) -> list[Any]:
+        return [m for _, m in self.listener.msgs[topic] if m.header.frame_id != INJECTED]
+
+    def setpoint_stamps(self) -> list[int]:
+        from tracked_ems.nodes.common import TOPIC_SETPOINT
+
+        return [m.header.stamp.sec for m in self.outputs(TOPIC_SETPOINT)]
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
+    from tracked_ems.nodes.common import TOPIC_FORECAST, TOPIC_PROFILE, TOPIC_SETPOINT
+    from tracked_ems_msgs.msg import GensetSetpoint, SpeedProfile, VelocityForecast
+
+    logs = tmp_path_factory.mktemp("robustness")
+    procs = {name: start_process(cmd, log_path=logs / f"{name}.log") for name, cmd in (
+        ("ems", node_cmd("ems")), ("velocity_predictor", node_cmd("velocity_predictor", predictor="markov")),
+        ("speed_planner", node_cmd("speed_planner")),
+        ("plant_sim", node_cmd("plant_sim", scenario="stop_and_go", rate=10.0)))}
+    listener = Listener({TOPIC_SETPOINT: GensetSetpoint, TOPIC_PROFILE: SpeedProfile,
+                         TOPIC_FORECAST: VelocityForecast})
+    g = Graph(procs, listener)
+    try:
+        listener.wait(lambda: len(g.setpoint_stamps()) >= 8, 60, "the graph running (8 setpoints)")
+        yield g
+    finally:
+        listener.close()
+        for proc in procs.values():
+            proc.stop()
+
+
+def bad_messages(now_s: float) -> dict[str, list[Any]]:
+    """Malformed messages for every input topic of the graph (stamps 'now' unless going backwards)."""
+    from nav_msgs.msg import Path as PathMsg
+
+    from tracked_ems.ems.strategy import Decision, Mode
+    from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
+    from tracked_ems.nodes import common, convert
+
+    def stamped(msg: Any, t: float = now_s) -> Any:
+        msg.header.stamp = convert.time_msg(t)
+        msg.header.frame_id = INJECTED
+        return msg
+
+    def odom(v: float = 1.0, x: float = 0.0, t: float = now_s) -> Any:
+        return stamped(convert.odom_msg(t, x, 0.0, 0.0, v, 0.0, INJECTED, "base_link"), t)
+
+    def battery(soc: float, t: float = now_s) -> Any:
+        msg = convert.battery_msg(t, 0.5, 650.0, 0.0, 96.0)
+        msg.percentage = soc
+        return stamped(msg, t)
+
+    def genset(speed: float) -> Any:
+        return stamped(convert.genset_state_msg(convert.GensetSample(now_s, speed, 0.0, 0.0, 0.0, 0.0)))
+
+    def profile(**change: Any) -> Any:
+        msg = convert.uniform_speed_profile_msg([1.0, 2.0, 3.0], 1.0, now_s, INJECTED)
+        for k, v in change.items():
+            setattr(msg, k, v)
+        return stamped(msg)
+
+    def forecast(valid: bool = True, t: float = now_s, **change: Any) -> Any:
+        msg = convert.forecast_msg(convert.ForecastSample(t, "bad", 1.0, 1.0, np.ones(5), np.ones(5)), valid, "test")
+        for k, v in change.items():
+            setattr(msg, k, v)
+        return stamped(msg, t)
+
+    def setpoint(torque: float = 100.0, mode: int = 0) -> Any:
+        msg = convert.setpoint_msg(Decision(CoreSetpoint(2000.0, torque), Mode.MPC, 0.0), now_s, 0.0)
+        msg.mode = mode
+        return stamped(msg)
+
+    one_point = convert.path_msg([0.0, 1.0], [0.0, 0.0], now_s, INJECTED)
+    one_point.poses = one_point.poses[:1]
+    short_cloud = convert.path_attributes_msg(convert.PathAttributes(now_s, v_max_mps=np.ones(3)), INJECTED)
+    short_cloud.data = short_cloud.data[:-4]
+    return {
+        common.TOPIC_PATH: [stamped(PathMsg()), stamped(one_point),
+                            stamped(convert.path_msg([0.0, math.nan, 2.0], [0.0, 0.0, 0.0], now_s, INJECTED))],
+        common.TOPIC_SPEED_LIMITS: [stamped(convert.path_attributes_msg(
+            convert.PathAttributes(now_s, v_max_mps=np.array([1.0, -1.0])), INJECTED)), stamped(short_cloud)],
+        common.TOPIC_ODOM: [odom(v=math.nan), odom(v=-2.0), odom(x=math.inf), odom(t=1.0)],
+        common.TOPIC_BATTERY: [battery(1.5), battery(math.nan), battery(0.5, t=1.0)],
+        common.TOPIC_GENSET_STATE: [genset(math.nan), genset(-100.0)],
+        common.TOPIC_PROFILE: [profile(v_mps=[1.0, math.nan, 2.0]), profile(v_mps=[1.0, -1.0, 2.0]),
+                               profile(t_s=[0.0, 1.0]), profile(v_mps=[], s_m=[], a_mps2=[], t_s=[], curvature_1pm=[])],
+        common.TOPIC_FORECAST: [forecast(v_mps=[1.0, math.nan]), forecast(v_mps=[]), forecast(valid=False),
+                                forecast(dt_s=0.0), forecast(t=1.0)],
+        common.TOPIC_SETPOINT: [setpoint(torque=math.nan), setpoint(mode=9)],
+    }
+
+
+def message_class(topic: str) -> Any:
+    from tracked_ems.bags.topics import GRAPH_TOPICS
+    from tracked_ems.bags.topics import message_class as cls
+
+    return cls(GRAPH_TOPICS[topic])
+
+
+def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> None:
+    from tracked_ems.nodes import common
+
+    node = graph.listener.node
+    messages = bad_messages(float(graph.setpoint_stamps()[-1]))
+    qos = {common.TOPIC_PATH: common.QOS_LATCHED, common.TOPIC_SPEED_LIMITS: common.QOS_LATCHED}
+    pubs = {topic: node.create_publisher(message_class(topic), topic, qos.get(topic, common.QOS_STATE))
+            for topic in messages}
+    graph.listener.wait(lambda: all(p.get_subscription_count() for p in pubs.values()), 20, "injectors matched")
+    before = len(graph.setpoint_stamps())
+    rounds = 20
+    for _ in range(rounds):
+        for topic, msgs in messages.items():
+            for msg in msgs:
+                pubs[topic].publish(msg)
+        for _ in range(3):
+            graph.listener.spin()
+    # the graph goes on, every node alive, the outputs inside their limits
+    graph.listener.wait(lambda: len(graph.setpoint_stamps()) >= before + 10, 30, "10 more setpoints")
+    for name, proc in graph.procs.items():
+        assert proc.alive(), f"{name} died:\n{proc.tail()}"
+    stamps = graph.setpoint_stamps()
+    assert stamps == sorted(stamps), "setpoint stamps went backwards"
+    assert_setpoints_inside_limits(graph.outputs(common.TOPIC_SETPOINT))
+    for msg in graph.outputs(common.TOPIC_FORECAST):
+        assert all(0.0 <= v <= 8.0 for v in msg.v_mps), msg.v_mps
+    for msg in graph.outputs(common.TOPIC_PROFILE):
+        assert all(0.0 <= v <= 8.0 + 1e-9 for v in msg.v_mps) and all(math.isfinite(v) for v in msg.v_mps)
+    # each node warned about each bad input topic it reads, throttled (not once per message)
+    reads = {"speed_planner": (common.TOPIC_PATH, common.TOPIC_SPEED_LIMITS, common.TOPIC_ODOM),
+             "velocity_predictor": (common.TOPIC_ODOM, common.TOPIC_PROFILE),
+             "ems": (common.TOPIC_ODOM, common.TOPIC_BATTERY, common.TOPIC_GENSET_STATE, common.TOPIC_PROFILE,
+                     common.TOPIC_FORECAST),
+             "plant_sim": (common.TOPIC_SETPOINT, common.TOPIC_PROFILE)}
+    for name, topics in reads.items():
+        log = graph.procs[name].output()
+        for topic in topics:
+            lines = re.findall(rf"WARN.*ignoring bad message on {re.escape(topic)}:", log)
+            sent = rounds * len(messages[topic])
+            assert 1 <= len(lines) <= 3, f"{name}: {len(lines)} warnings for {sent} bad {topic} messages"
+        assert "Traceback" not in log, log
+
+
+def test_out_of_range_parameter_is_rejected_at_start(tmp_path: Path) -> None:
+    proc = start_process(node_cmd("speed_planner", v_max_mps=-1.0), log_path=tmp_path / "planner.log")
+    assert proc.wait(timeout_s=30) == 2
+    assert re.search(r"v_max_mps", proc.output()), proc.output()
+    proc = start_process(node_cmd("velocity_predictor", v_min_mps=9.0), log_path=tmp_path / "predictor.log")
+    assert proc.wait(timeout_s=30) == 2  # in range alone, but not below v_max_mps (the dataclass says so)
+    assert re.search(r"v_min_mps", proc.output()), proc.output()
+
+
+def test_out_of_range_parameter_is_rejected_on_a_runtime_set(graph: Graph) -> None:
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    listener = graph.listener
+
+    def set_param(node_name: str, name: str, value: Any) -> Any:
+        client = AsyncParameterClient(listener.node, node_name)
+        listener.wait(lambda: client.services_are_ready(), 20, f"{node_name} parameter services")
+        future = client.set_parameters([Parameter(name, value=value)])
+        listener.wait(future.done, 20, f"set {node_name} {name}")
+        return future.result().results[0]
+
+    def get_param(node_name: str, name: str) -> Any:
+        client = AsyncParameterClient(listener.node, node_name)
+        future = client.get_parameters([name])
+        listener.wait(future.done, 20, f"get {node_name} {name}")
+        return future.result().values[0].double_value
+
+    checks: list[tuple[str, str, Any, bool, Callable[[str], bool]]] = [
+        ("speed_planner", "v_max_mps", -1.0, False, lambda r: "range" in r),
+        ("velocity_predictor", "v_min_mps", 9.0, False, lambda r: "v_min_mps" in r),
+        ("ems", "supervisor.solve_budget_s", 0.0, False, lambda r: "range" in r),
+        ("plant_sim", "scenario", "proving_ground", False, lambda r: "read-only" in r or "read only" in r),
+        ("ems", "supervisor.solve_budget_s", 0.3, True, lambda r: True),
+    ]
+    for node_name, name, value, ok, reason in checks:
+        result = set_param(node_name, name, value)
+        assert result.successful == ok, (node_name, name, value, result.reason)
+        assert reason(result.reason), result.reason
+    assert get_param("speed_planner", "v_max_mps") == 8.0
+    assert get_param("ems", "supervisor.solve_budget_s") == 0.3
+    started = len(graph.setpoint_stamps())
+    listener.wait(lambda: len(graph.setpoint_stamps()) >= started + 3, 30, "setpoints after the parameter changes")
