@@ -108,12 +108,20 @@ class BagPlayerNode(Node):
                              f"{', '.join(sorted(missing)) or '-'}")  # fmt: skip
 
     def _all_matched(self) -> bool:
+        """Every played topic has a subscriber; each of ``wait_nodes`` subscribes to a played
+        topic (a node builds its core before its subscriptions); every subscription the graph
+        shows on the played topics is matched."""
         if not all(p.get_subscription_count() > 0 for p in self.pubs.values()):
             return False
         if not self.wait_nodes:
             return True
-        if not self.wait_nodes <= set(self.get_node_names()):
-            return False
+        nodes = dict(self.get_node_names_and_namespaces())
+        for name in self.wait_nodes:
+            if name not in nodes:
+                return False
+            subscribed = {t for t, _ in self.get_subscriber_names_and_types_by_node(name, nodes[name])}
+            if not subscribed & self.pubs.keys():
+                return False
         return all(p.get_subscription_count() >= self.count_subscribers(t) for t, p in self.pubs.items())
 
     def play(self, stop: list[int]) -> dict[str, Any]:

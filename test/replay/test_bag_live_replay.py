@@ -1,0 +1,105 @@
+"""A bag played by bag_player (x5, /clock) through the live speed_planner, velocity_predictor
+and ems nodes (separate processes, use_sim_time) gives the setpoints recorded in the bag.
+
+The live EMS decides when a period's forecast and vehicle state are in; the speed profile of
+that period travels on another topic and can arrive after the forecast, then that one
+decision uses the previous profile. So a few steps may differ from the recording (which has
+the same race); the test wants every period decided and at least 90 % of them equal.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from helpers import REPO_ROOT, Proc, wait_for
+
+from tracked_ems.bags.reader import BagReader
+from tracked_ems.bags.replay import (
+    Setpoint,
+    Tolerance,
+    compare_setpoints,
+    describe_comparison,
+    recorded_setpoints,
+)
+
+pytestmark = [pytest.mark.integration, pytest.mark.replay]
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
+
+BAG = REPO_ROOT / "bags" / "default_300s"
+WINDOW_S = 60.0
+RATE = 5.0
+NODES = ("speed_planner", "velocity_predictor", "ems")
+MIN_EQUAL_FRACTION = 0.9
+
+
+def node_args(name: str) -> list[str]:
+    return ["-m", f"tracked_ems.nodes.{name}_node", "--ros-args", "-p", "use_sim_time:=true",
+            "--params-file", str(REPO_ROOT / "config" / f"{name}.yaml")]  # fmt: skip
+
+
+def test_live_nodes_reproduce_the_recorded_setpoints(start_proc: Callable[..., Proc], tmp_path: Path) -> None:
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from tracked_ems_msgs.msg import GensetSetpoint
+
+    reader = BagReader(BAG)
+    end_ns = reader.start_ns + int(WINDOW_S * 1e9)
+    expected = [
+        s for s in recorded_setpoints(reader.raw_messages(["/ems/genset_setpoint"])) if s.t_s * 1e9 < end_ns
+    ]
+    last_t = max(s.t_s for s in expected)
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    got: dict[float, Setpoint] = {}
+    try:
+        probe = rclpy.create_node("setpoint_probe", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+
+        def on_setpoint(msg: GensetSetpoint) -> None:
+            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            got.setdefault(round(t, 9), Setpoint(t, msg.engine_speed_rpm, msg.generator_torque_nm,
+                                                 msg.genset_power_w, str(msg.mode)))  # fmt: skip
+
+        sub = probe.create_subscription(GensetSetpoint, "/ems/genset_setpoint", on_setpoint,
+                                        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))  # fmt: skip
+        nodes = [start_proc(node_args(name), python=True, name=name) for name in NODES]
+        wait_for(lambda: sub.get_publisher_count() > 0, 60, what="the ems node's setpoint publisher",
+                 step=lambda: executor.spin_once(timeout_sec=0.05))  # fmt: skip
+        player = start_proc(
+            ["-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={BAG}", "-p", f"rate:={RATE}",
+             "-p", f"end_offset_s:={WINDOW_S}", "-p", "wait_for_subscribers_s:=60.0",
+             "-p", f"wait_for_nodes:=[{','.join(NODES)}]"],
+            python=True, name="player",
+        )  # fmt: skip
+
+        def done() -> bool:
+            return any(abs(t - last_t) < 1e-6 for t in got) or player.poll() not in (None, 0)
+
+        wait_for(
+            done,
+            120,
+            what=f"the setpoint for t = {last_t} s",
+            step=lambda: executor.spin_once(timeout_sec=0.05),
+        )
+        assert player.wait(timeout_s=30) == 0, player.tail()
+        for node in nodes:
+            assert node.alive(), f"{node.args}: died\n{node.tail()}"
+    finally:
+        rclpy.try_shutdown(context=context)
+
+    # Modes: the recording stores names, the probe the numbers; compare the numbers.
+    mode_numbers = {"mpc": "0", "fallback_rule": "1", "best_effort": "2", "hold": "3", "safe_idle": "4"}
+    recorded = [Setpoint(s.t_s, s.engine_speed_rpm, s.generator_torque_nm, s.genset_power_w, mode_numbers[s.mode])
+                for s in expected]  # fmt: skip
+    live = [s for s in got.values() if s.t_s * 1e9 < end_ns]
+    comparison = compare_setpoints(recorded, live, Tolerance())
+    report = "\n".join(describe_comparison(comparison))
+    assert comparison["matched"] == len(recorded), report
+    assert comparison["differing_steps"] <= (1 - MIN_EQUAL_FRACTION) * len(recorded), report

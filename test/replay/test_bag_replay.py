@@ -1,0 +1,125 @@
+"""``tracked-ems replay`` on the bags in bags/: offline replay reproduces the setpoints the
+graph recorded; a change to the EMS fails the comparison with a readable diff; bad bags
+exit non-zero with one line (a truncated one after replaying its valid prefix)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+from helpers import REPO_ROOT, process_env
+
+from tracked_ems.bags.reader import BagReader
+from tracked_ems.bags.recorder import BagWriter
+from tracked_ems.bags.topics import GRAPH_TOPICS
+
+pytestmark = pytest.mark.replay
+
+pytest.importorskip("rclpy")
+pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
+
+BAGS = sorted(p for p in (REPO_ROOT / "bags").iterdir() if (p / "metadata.yaml").is_file())
+DEFAULT_BAG = REPO_ROOT / "bags" / "default_300s"
+TRACKED_EMS = str(Path(sys.executable).parent / "tracked-ems")
+
+
+def replay(bag: Path, out: Path, *args: str) -> tuple[int, str, dict[str, Any] | None]:
+    """Run the CLI; (exit code, stderr, JSON or None)."""
+    result = subprocess.run(
+        [TRACKED_EMS, "replay", str(bag), "--json", str(out), *args],
+        capture_output=True, text=True, env=process_env(), timeout=300, cwd=REPO_ROOT,
+    )  # fmt: skip
+    payload = json.loads(out.read_text()) if out.is_file() else None
+    return result.returncode, result.stderr, payload
+
+
+def error_lines(stderr: str) -> list[str]:
+    return [line for line in stderr.splitlines() if line.startswith("tracked-ems replay:")]
+
+
+def test_bags_are_present_and_small() -> None:
+    assert {b.name for b in BAGS} >= {"default_300s", "norisring_200s"}
+    total = sum(f.stat().st_size for b in BAGS for f in b.iterdir())
+    assert total < 3_000_000, f"bags/ holds {total} bytes"
+
+
+@pytest.mark.parametrize("bag", BAGS, ids=lambda p: p.name)
+def test_offline_replay_reproduces_the_recorded_setpoints(bag: Path, tmp_path: Path) -> None:
+    code, stderr, out = replay(bag, tmp_path / "out.json", "--compare")
+    assert code == 0, stderr[-3000:]
+    assert out is not None and out["truncated"] is None
+    c = out["compare"]
+    assert c["equal_within_tolerance"], json.dumps(c["first_differences"], indent=1)
+    assert c["matched"] == c["recorded"] == out["metrics"]["steps"] > 100
+    assert len(out["setpoints"]["t_s"]) == out["metrics"]["steps"]
+    assert out["node_warnings"] == {}
+
+
+def test_a_changed_ems_fails_with_a_readable_diff(tmp_path: Path) -> None:
+    code, stderr, out = replay(DEFAULT_BAG, tmp_path / "out.json", "--compare", "--set", "ems:mpc.w_fuel:=3.0",
+                               "--set", "ems:mpc.soc_pull_g_per_soc2:=500.0")  # fmt: skip
+    assert code == 1
+    assert out is not None and not out["compare"]["equal_within_tolerance"]
+    lines = stderr.splitlines()
+    verdict = next(line for line in lines if line.startswith("setpoints DIFFERENT:"))
+    assert "differ (max |diff|: engine_speed_rpm" in verdict
+    first = out["compare"]["first_differences"][0]
+    row = next(line for line in lines if line.startswith(f"  t = {first['t_s']:.3f} s: "))
+    field = next(k for k in first if k != "t_s")
+    assert f"{field} " in row and " -> " in row
+
+
+def test_truncated_bag_replays_its_valid_prefix(tmp_path: Path) -> None:
+    data = next(DEFAULT_BAG.glob("*.mcap")).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    code, stderr, out = replay(cut, tmp_path / "out.json", "--compare")
+    assert code == 3
+    (line,) = error_lines(stderr)
+    assert line.startswith("tracked-ems replay: bag truncated (cut mid-chunk at byte ")
+    assert f"of {len(data) // 2} bytes" in line
+    assert out is not None and out["truncated"] == line.removeprefix("tracked-ems replay: ")
+    # The prefix replays like the whole bag did: every setpoint in it reproduced.
+    assert 50 < out["metrics"]["steps"] < 300
+    assert out["compare"]["differing_steps"] == 0 and not out["compare"]["only_replayed_t_s"]
+
+
+def copy_bag(src: Path, dst: Path, drop: set[str], rename: dict[str, str] | None = None) -> None:
+    """``src`` without the ``drop`` topics, ``rename`` = {old topic: new topic} (type kept)."""
+    reader = BagReader(src)
+    rename = rename or {}
+    with BagWriter(dst) as writer:
+        for raw in reader.raw_messages():
+            if raw.topic in drop:
+                continue
+            topic = rename.get(raw.topic, raw.topic)
+            if topic not in writer.topics:
+                writer.add_topic(topic, raw.msgtype, offered_qos=reader.topics[raw.topic].offered_qos)
+            writer.write(topic, raw.time_ns, raw.data)
+
+
+def test_bad_bags_exit_2_with_one_line(tmp_path: Path) -> None:
+    copy_bag(DEFAULT_BAG, tmp_path / "no_battery", {"/vehicle/battery"})
+    copy_bag(
+        DEFAULT_BAG, tmp_path / "wrong_type", {"/vehicle/odom"}, {"/ems/genset_setpoint": "/vehicle/odom"}
+    )
+    with BagWriter(tmp_path / "empty") as writer:
+        writer.add_topic("/vehicle/odom", GRAPH_TOPICS["/vehicle/odom"])
+    (tmp_path / "notes.txt").write_text("not a bag\n")
+    cases = {
+        tmp_path / "no_battery": "missing required topics /vehicle/battery",
+        tmp_path / "empty": "bag has no messages",
+        tmp_path / "wrong_type": "topic /vehicle/odom has type tracked_ems_msgs/msg/GensetSetpoint, expected",
+        tmp_path / "notes.txt": "not an MCAP file",
+        tmp_path / "nowhere": "no such file or folder",
+    }
+    for bag, message in cases.items():
+        code, stderr, out = replay(bag, tmp_path / f"{bag.name}.json")
+        assert code == 2, (bag, stderr)
+        (line,) = error_lines(stderr)
+        assert message in line, line
+        assert "Traceback" not in stderr and out is None

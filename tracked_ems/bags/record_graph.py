@@ -1,0 +1,87 @@
+"""Record a reference bag from the project's own graph, then check it replays.
+
+Starts ``bag_recorder`` (sim time; every graph topic except ``/planning/speed_profile``,
+the planner's output, which replay recomputes and which would be 3/4 of the bag), runs
+``scripts/launch_graph.sh`` on the same ROS domain, closes the bag when the scenario
+ends, and replays it offline with ``--compare``: a bag whose setpoints the offline replay
+does not reproduce is reported (the live EMS can decide one period on the previous speed
+profile when the profile arrives after the forecast), so it can be recorded again.
+
+    python -m tracked_ems.bags.record_graph --scenario default --duration 300 --out bags/default_300s
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+EXCLUDED = ("/rosout", "/parameter_events", "/planning/speed_profile")
+
+
+def record(scenario: str, duration_s: float, out: Path, rate: float, domain: int, log_dir: Path) -> None:
+    env = dict(
+        os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1"
+    )
+    rec_log = log_dir / "bag_recorder.log"
+    with rec_log.open("wb") as log:
+        rec = subprocess.Popen(
+            [sys.executable, "-m", "tracked_ems.nodes.bag_recorder_node", "--ros-args", "-p", "use_sim_time:=true",
+             "-p", f"output:={out}", "-p", f"exclude_topics:=[{','.join(EXCLUDED)}]"],
+            stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+        )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 30
+        while "recording to" not in rec_log.read_text(errors="replace"):
+            if rec.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"bag_recorder did not start:\n{rec_log.read_text(errors='replace')}")
+            time.sleep(0.05)
+        graph = subprocess.run(
+            [str(ROOT / "scripts" / "launch_graph.sh"), "--domain", str(domain), "--scenario", scenario,
+             "--duration", str(duration_s), "--rate", str(rate), "--out", str(log_dir / "graph")],
+            env=env, timeout=duration_s / max(rate, 1.0) * 10 + 300,
+        )  # fmt: skip
+        if graph.returncode != 0:
+            raise RuntimeError(f"launch_graph.sh exited {graph.returncode}; logs in {log_dir / 'graph'}")
+    finally:
+        if rec.poll() is None:
+            os.killpg(rec.pid, signal.SIGINT)
+        rec.wait(timeout=30)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="default")
+    parser.add_argument("--duration", type=float, required=True, help="sim seconds to record")
+    parser.add_argument("--out", type=Path, required=True, help="bag folder to create")
+    parser.add_argument("--rate", type=float, default=10.0, help="sim-time speed-up of the graph")
+    parser.add_argument("--domain", type=int, default=64, help="ROS_DOMAIN_ID for the recording")
+    parser.add_argument("--attempts", type=int, default=3, help="record again while the replay differs")
+    args = parser.parse_args(argv)
+
+    from tracked_ems.bags.replay import describe_comparison, replay_bag
+
+    for attempt in range(1, args.attempts + 1):
+        if args.out.exists():
+            shutil.rmtree(args.out)
+        with tempfile.TemporaryDirectory(prefix="record_graph_") as tmp:
+            record(args.scenario, args.duration, args.out, args.rate, args.domain, Path(tmp))
+        result = replay_bag(args.out, compare=True)
+        assert result.comparison is not None
+        print(f"attempt {attempt}: " + "\n".join(describe_comparison(result.comparison)))
+        if result.comparison["equal_within_tolerance"]:
+            size = sum(f.stat().st_size for f in args.out.iterdir())
+            print(f"{args.out}: {size} bytes, {result.metrics()['steps']} setpoints")
+            return 0
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
