@@ -26,7 +26,17 @@ ROOT = Path(__file__).resolve().parents[2]
 EXCLUDED = ("/rosout", "/parameter_events", "/planning/speed_profile")
 
 
-def record(scenario: str, duration_s: float, out: Path, rate: float, domain: int, log_dir: Path) -> None:
+def process_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far (all its threads; Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def record(
+    scenario: str, duration_s: float, out: Path, rate: float, domain: int, log_dir: Path
+) -> dict[str, float]:
+    """Record the graph on ``scenario`` into ``out``; the recorder's CPU seconds and the wall
+    seconds while the graph ran."""
     env = dict(
         os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1"
     )
@@ -43,17 +53,23 @@ def record(scenario: str, duration_s: float, out: Path, rate: float, domain: int
             if rec.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError(f"bag_recorder did not start:\n{rec_log.read_text(errors='replace')}")
             time.sleep(0.05)
+        cpu0, wall0 = process_cpu_s(rec.pid), time.monotonic()
+        graph_log = (log_dir / "launch_graph.log").open("wb")
         graph = subprocess.run(
             [str(ROOT / "scripts" / "launch_graph.sh"), "--domain", str(domain), "--scenario", scenario,
              "--duration", str(duration_s), "--rate", str(rate), "--out", str(log_dir / "graph")],
-            env=env, timeout=duration_s / max(rate, 1.0) * 10 + 300,
+            env=env, timeout=duration_s / max(rate, 1.0) * 10 + 300, stdout=graph_log, stderr=subprocess.STDOUT,
         )  # fmt: skip
+        graph_log.close()
+        usage = {"recorder_cpu_s": process_cpu_s(rec.pid) - cpu0, "graph_wall_s": time.monotonic() - wall0}
         if graph.returncode != 0:
-            raise RuntimeError(f"launch_graph.sh exited {graph.returncode}; logs in {log_dir / 'graph'}")
+            tail = (log_dir / "launch_graph.log").read_text(errors="replace")[-2000:]
+            raise RuntimeError(f"launch_graph.sh exited {graph.returncode}:\n{tail}")
     finally:
         if rec.poll() is None:
             os.killpg(rec.pid, signal.SIGINT)
         rec.wait(timeout=30)
+    return usage
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,13 +1,18 @@
-"""Bag benchmarks: offline replay throughput and the recorder's CPU share.
+"""Bag benchmarks: offline replay throughput, live replay, the recorder's CPU share.
 
-- ``replay``: a synthetic bag of ``replay_duration_s`` of graph traffic at the default
-  rates, replayed offline (:func:`tracked_ems.bags.replay.replay_bag`); reports bag
-  seconds per wall second (target >= 1000x for a 30 min bag).
-- ``recorder``: ``bag_recorder`` in its own process recording the load generator at a
-  graph-like aggregate rate and at >= 1 kHz; CPU seconds / wall seconds of the recorder
-  process (from /proc), messages lost.
+- ``replay``: offline replay (:func:`tracked_ems.bags.replay.replay_bag`) of a bag of the
+  graph at its default rates: a 30 min recording of the default scenario made by the
+  graph for the benchmark (``bags/default_300s`` in quick mode); bag seconds per wall
+  second of the replay loop (target >= 1000x), and of the whole command.
+- ``live``: ``bag_player`` at x10 through the live planner, predictor and EMS nodes;
+  periods whose setpoint arrived before the next period's odometry (target: all).
+- ``recorder``: ``bag_recorder`` in its own process recording the graph at x1 (``graph_x1``)
+  and, full run, as fast as the lockstep goes (while making the 30 min bag), and the
+  load generator at 1.2 kHz aggregate (``stress``): CPU seconds / wall seconds of the
+  recorder process (from /proc), messages lost.
 
-``run(quick=True)`` shortens both (5 min bag, 5 s of load) for CI.
+``run(quick=True)``: the bundled 5 min bag, 60 s of live replay, 10 s of the graph at x1,
+5 s of load.
 Stand-alone: ``python -m tracked_ems.benchmarks.bags [--quick] [--json OUT]``.
 """
 
@@ -25,27 +30,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-# Aggregate message rate of the graph at real time (x1), by topic (Hz): what the
-# recorder sees when recording launch_graph.sh at --rate 1.
-GRAPH_RATES_HZ: dict[str, float] = {
-    "/vehicle/odom": 50.0,
-    "/vehicle/battery": 10.0,
-    "/vehicle/genset_state": 10.0,
-    "/planning/local_path": 1.0,
-    "/planning/speed_profile": 10.0,
-    "/ems/velocity_forecast": 1.0,
-    "/ems/genset_setpoint": 1.0,
-    "/ems/decision": 1.0,
-    "/diagnostics": 4.0,
-    "/clock": 100.0,
-}
+import numpy as np
+
+from tracked_ems.bags.record_graph import process_cpu_s, record
+
 STRESS_RATE_HZ = 1200.0
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of process ``pid`` (all its threads)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+LONG_BAG_S = 1800.0  # "a 30 min bag"
+LIVE_RATE = 10.0
 
 
 def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, Any]:
@@ -53,10 +44,7 @@ def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, 
     from tracked_ems.bags.loadgen import load_topics, seq_of
     from tracked_ems.bags.reader import BagReader
 
-    env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env["PYTHONUNBUFFERED"] = "1"
+    env = _ros_env()
     bag = workdir / f"load_{int(rate_hz)}hz"
     topics = "[" + ",".join(load_topics("/load")) + "]"
     rec_log = (workdir / f"{bag.name}.recorder.log").open("wb")
@@ -75,9 +63,9 @@ def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, 
                 stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True,
             )  # fmt: skip
             _wait_for_text(load_log, "loadgen: matched", load, 60.0)
-            cpu0, wall0 = _cpu_s(rec.pid), time.monotonic()
+            cpu0, wall0 = process_cpu_s(rec.pid), time.monotonic()
             code = load.wait(timeout=duration_s + 120)
-            cpu1, wall1 = _cpu_s(rec.pid), time.monotonic()
+            cpu1, wall1 = process_cpu_s(rec.pid), time.monotonic()
         load_output = load_log.read_text(errors="replace")
         if code != 0:
             raise RuntimeError(f"load generator failed: {load_output[-2000:]}")
@@ -118,20 +106,149 @@ def _wait_for_text(log: Path, text: str, proc: subprocess.Popen[bytes], timeout_
         time.sleep(0.05)
 
 
+def replay_throughput(bag: Path) -> dict[str, Any]:
+    """Offline replay of ``bag`` (in a child process: the replay owns rclpy's context)."""
+    code = (
+        "import json, sys; from tracked_ems.bags.replay import replay_bag; "
+        "r = replay_bag(sys.argv[1], compare=True); m = r.metrics(); "
+        "print(json.dumps({'bag_s': r.bag_span_s, 'loop_wall_s': r.loop_wall_s, 'wall_s': r.wall_s, "
+        "'steps': m['steps'], 'solve_time_p50_s': m['solve_time_p50_s'], "
+        "'equal_to_recorded': r.comparison['equal_within_tolerance']}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(bag)], capture_output=True, text=True, timeout=1800)
+    if out.returncode != 0:
+        raise RuntimeError(f"replay of {bag} failed: {out.stderr[-2000:]}")
+    r: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    r["real_time_factor"] = r["bag_s"] / r["loop_wall_s"]
+    r["real_time_factor_with_startup"] = r["bag_s"] / r["wall_s"]
+    r["bag"] = str(bag)
+    r["bag_bytes"] = sum(f.stat().st_size for f in bag.iterdir()) if bag.is_dir() else bag.stat().st_size
+    return r
+
+
+def live_replay(bag: Path, window_s: float, rate: float, workdir: Path) -> dict[str, Any]:
+    """Play ``window_s`` of ``bag`` at ``rate`` through the live nodes; which periods met their deadline."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.utilities import try_shutdown
+
+    from tracked_ems_msgs.msg import GensetSetpoint
+
+    env = _ros_env()
+    nodes = ("speed_planner", "velocity_predictor", "ems")
+    procs: list[subprocess.Popen[bytes]] = []
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    arrivals: dict[str, dict[float, float]] = {"setpoint": {}, "odom": {}}
+    try:
+        probe = rclpy.create_node("bench_probe", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)  # type: ignore[no-untyped-call]
+
+        def arrived(kind: str) -> Any:
+            def on_msg(msg: Any) -> None:
+                t = round(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, 6)
+                arrivals[kind].setdefault(t, time.monotonic())
+
+            return on_msg
+
+        probe.create_subscription(GensetSetpoint, "/ems/genset_setpoint", arrived("setpoint"), qos)
+        probe.create_subscription(Odometry, "/vehicle/odom", arrived("odom"), qos)
+        root = Path(__file__).resolve().parents[2]
+        for name in nodes:
+            log = (workdir / f"{name}.log").open("wb")
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", f"tracked_ems.nodes.{name}_node", "--ros-args", "-p", "use_sim_time:=true",
+                 "--params-file", str(root / "config" / f"{name}.yaml")],
+                stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True))  # fmt: skip
+        player = subprocess.Popen(
+            [sys.executable, "-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}",
+             "-p", f"rate:={rate}", "-p", f"end_offset_s:={window_s}", "-p", "wait_for_subscribers_s:=60.0",
+             "-p", f"wait_for_nodes:=[{','.join(nodes)}]"],
+            stdout=(workdir / "player.log").open("wb"), stderr=subprocess.STDOUT, env=env, start_new_session=True,
+        )  # fmt: skip
+        procs.append(player)
+        deadline = time.monotonic() + window_s / rate + 120
+        while player.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+        end = time.monotonic() + 2.0  # the last period's setpoint
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+    finally:
+        for proc in reversed(procs):
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        for proc in procs:
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+        try_shutdown(context=context)
+    odom, setpoints = arrivals["odom"], arrivals["setpoint"]
+    periods = sorted(t for t in odom if t + 1.0 in odom)  # periods with a next one to beat
+    met = [t for t in periods if t in setpoints and setpoints[t] <= odom[t + 1.0]]
+    latency = [setpoints[t] - odom[t] for t in periods if t in setpoints]
+    return {
+        "rate": rate,
+        "window_s": window_s,
+        "periods": len(periods),
+        "decided": sum(1 for t in periods if t in setpoints),
+        "met_deadline": len(met),
+        "all_met": len(met) == len(periods) > 0,
+        "odom_to_setpoint_p50_s": float(np.median(latency)) if latency else None,
+        "odom_to_setpoint_max_s": float(np.max(latency)) if latency else None,
+        "period_wall_s": 1.0 / rate,
+    }
+
+
+def record_graph_bag(duration_s: float, rate: float, out: Path, workdir: Path) -> dict[str, Any]:
+    """The default scenario recorded by the graph at ``rate`` (0: as fast as its lockstep
+    goes); the recorder's CPU share while the graph ran and what it recorded."""
+    from tracked_ems.bags.reader import BagReader
+
+    usage = record("default", duration_s, out, rate, int(_ros_env()["ROS_DOMAIN_ID"]), workdir)
+    reader = BagReader(out)
+    return {
+        "rate": rate,
+        "sim_s": duration_s,
+        "messages": reader.message_count,
+        "messages_per_wall_s": reader.message_count / usage["graph_wall_s"],
+        "cpu_share": usage["recorder_cpu_s"] / usage["graph_wall_s"],
+        "cpu_s": usage["recorder_cpu_s"],
+        "wall_s": usage["graph_wall_s"],
+    }
+
+
+def _ros_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     """All bag benchmarks; ``quick`` for CI."""
-    load_s = 5.0 if quick else 30.0
-    graph_hz = sum(GRAPH_RATES_HZ.values())
+    bundled = Path(__file__).resolve().parents[2] / "bags" / "default_300s"
     with tempfile.TemporaryDirectory(prefix="tracked_ems_bag_bench_") as tmp:
         workdir = Path(tmp)
-        result: dict[str, Any] = {
-            "recorder": {
-                "graph_rate": recorder_cpu(graph_hz, load_s, workdir),
-                "stress": recorder_cpu(STRESS_RATE_HZ, load_s, workdir),
-                "graph_rates_hz": GRAPH_RATES_HZ,
-            }
+        recorder = {
+            "graph_x1": record_graph_bag(10.0 if quick else 60.0, 1.0, workdir / "graph_x1", workdir),
+            "stress": recorder_cpu(STRESS_RATE_HZ, 5.0 if quick else 30.0, workdir),
         }
-    return result
+        replay_bag_path = bundled
+        if not quick:
+            replay_bag_path = workdir / "default_1800s"
+            recorder["graph_max_rate"] = record_graph_bag(LONG_BAG_S, 0.0, replay_bag_path, workdir)
+        return {
+            "replay": replay_throughput(replay_bag_path),
+            "live": live_replay(bundled, 60.0 if quick else 300.0, LIVE_RATE, workdir),
+            "recorder": recorder,
+        }
 
 
 def main(argv: list[str] | None = None) -> int:
