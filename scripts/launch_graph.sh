@@ -122,7 +122,7 @@ fi
     start speed_planner "$VIRTUAL_ENV/bin/speed_planner" $(node_args speed_planner) ${extra[speed_planner]}
     start plant_sim "$VIRTUAL_ENV/bin/plant_sim" $(node_args plant_sim) "${sim_args[@]}" ${extra[plant_sim]}
 }
-echo "launch_graph: started ${order[*]} (pids ${pids[*]})"
+echo "launch_graph: started $(for name in "${order[@]}"; do printf '%s=%s ' "$name" "${pids[$name]}"; done)"
 
 status=0
 while true; do

@@ -2,7 +2,8 @@
 
 Subscribes /ems/velocity_forecast, /planning/speed_profile, /vehicle/odom, /vehicle/battery,
 /vehicle/genset_state; publishes /ems/genset_setpoint and /ems/decision. A period's decision is
-made when its forecast has arrived with the vehicle state of the same instant, or after
+made when its forecast has arrived with the vehicle state and the speed profile of the same
+instant (the plan beyond the predictor's steps; not waited for when no profiles come), or after
 ``node.input_wait_s`` of wall time with what there is. tracked_ems.ems.supervisor picks the
 controller (MPC, rule, hold, safe idle); the demand forecast and road estimate are the offline
 loop's functions (tracked_ems.ems.forecast). Parameters: mpc.*, rule.*, dp_grid.*,
@@ -141,6 +142,7 @@ class EmsNode(GraphNode):
         sample = convert.speed_profile_from_msg(msg)
         self._newer(None if self.profile is None else self.profile.t_s, sample.t_s, "speed profile")
         self.profile = sample
+        self.try_decide()
 
     def on_forecast(self, msg: VelocityForecast) -> None:
         try:
@@ -163,7 +165,11 @@ class EmsNode(GraphNode):
         f = self.forecast
         if f is None or (self.last is not None and f.t_s <= self.last[0] + 0.5 * self.dt):
             return
-        if all(s is not None and s.t_s >= f.t_s - TOL for s in (self.odom, self.battery, self.genset)):
+        states_in = all(s is not None and s.t_s >= f.t_s - TOL for s in (self.odom, self.battery, self.genset))
+        # the plan beyond the forecast comes from the profile of the same instant, if profiles come at all
+        pv, stream_timeout_s = self.profile, self.dt * self.sup_params.forecast_timeout_periods
+        profile_in = pv is None or pv.t_s >= f.t_s - TOL or f.t_s - pv.t_s > stream_timeout_s + TOL
+        if states_in and profile_in:
             self.decide(f.t_s)
 
     def watchdog(self) -> None:

@@ -261,8 +261,10 @@ class PlantSimNode(GraphNode):
         period_wall = self.p.dt_s / self.p.rate if self.p.rate > 0 else float("inf")
         summary.update({
             "rate": self.p.rate, "seed": self.p.seed,
+            "stepping_wall_s": time.monotonic() - (self.anchor if self.anchor is not None else self.started_wall),
             "latency_p50_s": float(np.median(response)), "latency_p99_s": float(np.percentile(response, 99)),
             "latency_max_s": float(response.max()), "late_steps": int(np.sum(response > period_wall)),
+            "latency_s": [round(float(r), 6) for r in self.response_s],
             **{k: v for k, v in self.counters.items() if not k.startswith("warnings.")},
         })
         summary.setdefault("setpoint_timeouts", 0)

@@ -36,6 +36,7 @@ from tracked_ems.prediction.registry import load_predictor
 from tracked_ems_msgs.msg import SpeedProfile, VelocityForecast
 
 WATCHDOG_PERIOD_S = 0.02
+TORCH_THREADS = 1
 
 
 class VelocityPredictorNode(GraphNode):
@@ -43,7 +44,7 @@ class VelocityPredictorNode(GraphNode):
         super().__init__("velocity_predictor")
         self.params = self.parameters(PredictorParams, load_predictor_params(), PREDICTOR_SPECS)
         self.timing = self.parameters(NodeTiming, NodeTiming(), TIMING_SPECS, prefix="node.")
-        self.predictor: Predictor = load_predictor(self.params.predictor, self.params)
+        self.predictor: Predictor = self._load()
         self.history: deque[tuple[float, float]] = deque(maxlen=self.params.history_steps)
         self.profile: convert.ProfileSample | None = None
         self.pending: tuple[float, float] | None = None  # (sample stamp, wall time) still to forecast
@@ -59,10 +60,16 @@ class VelocityPredictorNode(GraphNode):
         self.log.info(f"predictor {self.predictor.name}: H_h {self.params.history_steps}, H_p "
                       f"{self.params.horizon_steps}, dt {self.params.dt_s} s")
 
+    def _load(self) -> Predictor:
+        predictor = load_predictor(self.params.predictor, self.params)
+        if "torch" in sys.modules:  # one sample per second: a thread pool only adds wake-up jitter
+            sys.modules["torch"].set_num_threads(TORCH_THREADS)
+        return predictor
+
     def apply_parameters(self, group: DataclassParameters[Any]) -> None:
         if group.cls is PredictorParams:
             self.params = group.value
-            self.predictor = load_predictor(self.params.predictor, self.params)
+            self.predictor = self._load()
             self.history = deque(self.history, maxlen=self.params.history_steps)
         else:
             self.timing = group.value
