@@ -1,9 +1,9 @@
 """Bag benchmarks: offline replay throughput, live replay, the recorder's CPU share.
 
 - ``replay``: offline replay (:func:`tracked_ems.bags.replay.replay_bag`) of a bag of the
-  graph at its default rates: a 30 min recording of the default scenario made by the
-  graph for the benchmark (``bags/default_300s`` in quick mode); bag seconds per wall
-  second of the replay loop (target >= 1000x), and of the whole command.
+  graph at its default rates: up to 30 min of the default scenario (it ends at 23 min)
+  recorded by the graph for the benchmark (``bags/default_300s`` in quick mode); bag
+  seconds per wall second of the replay loop (target >= 1000x), and of the whole command.
 - ``live``: ``bag_player`` at x10 through the live planner, predictor and EMS nodes;
   periods whose setpoint arrived before the next period's odometry (target: all).
 - ``recorder``: ``bag_recorder`` in its own process recording the graph at x1 (``graph_x1``)
@@ -113,7 +113,8 @@ def replay_throughput(bag: Path) -> dict[str, Any]:
         "r = replay_bag(sys.argv[1], compare=True); m = r.metrics(); "
         "print(json.dumps({'bag_s': r.bag_span_s, 'loop_wall_s': r.loop_wall_s, 'wall_s': r.wall_s, "
         "'steps': m['steps'], 'solve_time_p50_s': m['solve_time_p50_s'], "
-        "'equal_to_recorded': r.comparison['equal_within_tolerance']}))"
+        "'equal_to_recorded': r.comparison['equal_within_tolerance'], "
+        "'differing_steps': r.comparison['differing_steps'], 'matched': r.comparison['matched']}))"
     )
     out = subprocess.run([sys.executable, "-c", code, str(bag)], capture_output=True, text=True, timeout=1800)
     if out.returncode != 0:
