@@ -212,6 +212,7 @@ class PlantSimNode(GraphNode):
             self.count("setpoint_timeouts")
             self.warn("timeout", f"no setpoint for t = {self.t_s:.1f} s within {timeout} s: holding the last one")
         elif self.follow and self.profile_now is None and now - self.sp_now[1] <= p.profile_wait_s:
+            self.count("profile_waits")
             return self.arm(self.sp_now[1] + p.profile_wait_s)
         self.advance(now)
 
@@ -258,12 +259,12 @@ class PlantSimNode(GraphNode):
         result = self.result()
         summary = result.summary()
         response = np.array(self.response_s) if self.response_s else np.zeros(1)
-        period_wall = self.p.dt_s / self.p.rate if self.p.rate > 0 else float("inf")
+        period_wall = self.p.dt_s / self.p.rate if self.p.rate > 0 else float("inf")  # late: after step 0
         summary.update({
             "rate": self.p.rate, "seed": self.p.seed,
             "stepping_wall_s": time.monotonic() - (self.anchor if self.anchor is not None else self.started_wall),
             "latency_p50_s": float(np.median(response)), "latency_p99_s": float(np.percentile(response, 99)),
-            "latency_max_s": float(response.max()), "late_steps": int(np.sum(response > period_wall)),
+            "latency_max_s": float(response.max()), "late_steps": int(np.sum(response[1:] > period_wall)),
             "latency_s": [round(float(r), 6) for r in self.response_s],
             **{k: v for k, v in self.counters.items() if not k.startswith("warnings.")},
         })

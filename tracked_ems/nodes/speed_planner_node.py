@@ -147,7 +147,7 @@ class SpeedPlannerNode(GraphNode):
                                                     odom.t_s, self.path.frame_id)
             self.previous, self.s_near = (odom.t_s, convert.speed_profile_from_msg(out).profile, out), s_now
             self.publish(self.pub, out)
-            self.warn("past end", f"vehicle {s_now - g.s_m[-1]:.2f} m past the end of the path: braking")
+            self.count("past_end_braking")  # it overshot the stop a little: normal at arrival
             return
         a_now = 0.0
         if self.previous is not None and odom.v_mps > 0.0:
