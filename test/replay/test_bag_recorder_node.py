@@ -76,7 +76,7 @@ def test_zero_loss_at_1khz(start_proc: Callable[..., Proc], tmp_path: Path) -> N
     assert re.search(rf"bag closed: .*{per_topic * n_topics} messages", rec.output())
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_stopped_mid_recording_leaves_a_finalised_bag(
     start_proc: Callable[..., Proc], tmp_path: Path, sig: int
 ) -> None:

@@ -22,7 +22,9 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser("replay", help="replay a recorded MCAP bag offline through the EMS graph")
     parser.add_argument("bag", help="bag folder (metadata.yaml + .mcap) or .mcap file")
     parser.add_argument("--json", required=True, help="output JSON: setpoints, metrics, comparison")
-    parser.add_argument("--compare", action="store_true", help="diff against the setpoints recorded in the bag")
+    parser.add_argument(
+        "--compare", action="store_true", help="diff against the setpoints recorded in the bag"
+    )
     parser.add_argument(
         "--set",
         action="append",
@@ -31,7 +33,9 @@ def register(subparsers: Any) -> None:
         help="node parameter for the replay, e.g. ems:mpc.horizon_steps:=4 (repeatable)",
     )
     parser.add_argument("--tol-speed-rpm", type=float, default=None, help="compare tolerance, engine speed")
-    parser.add_argument("--tol-torque-nm", type=float, default=None, help="compare tolerance, generator torque")
+    parser.add_argument(
+        "--tol-torque-nm", type=float, default=None, help="compare tolerance, generator torque"
+    )
     parser.add_argument("--tol-power-w", type=float, default=None, help="compare tolerance, genset power")
     parser.set_defaults(func=run)
 
@@ -58,7 +62,9 @@ def run(args: argparse.Namespace) -> int:
                         ("genset_power_w", args.tol_power_w)):  # fmt: skip
         if value is not None:
             tolerance = replace(tolerance, **{name: value})
-    result = replay_bag(args.bag, ros_args=ros_args_from_sets(args.set), compare=args.compare, tolerance=tolerance)
+    result = replay_bag(
+        args.bag, ros_args=ros_args_from_sets(args.set), compare=args.compare, tolerance=tolerance
+    )
     write_json(args.json, result.to_json())
     m = result.metrics()
     modes = ", ".join(f"{k} {v}" for k, v in m["modes"].items()) or "none"
