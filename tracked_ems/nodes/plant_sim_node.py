@@ -258,13 +258,14 @@ class PlantSimNode(GraphNode):
             return
         result = self.result()
         summary = result.summary()
-        response = np.array(self.response_s) if self.response_s else np.zeros(1)
-        period_wall = self.p.dt_s / self.p.rate if self.p.rate > 0 else float("inf")  # late: after step 0
+        # step 0 waits for the nodes to start and discover each other: not a latency
+        response = np.array(self.response_s[1:] if len(self.response_s) > 1 else self.response_s or [0.0])
+        period_wall = self.p.dt_s / self.p.rate if self.p.rate > 0 else float("inf")
         summary.update({
             "rate": self.p.rate, "seed": self.p.seed,
             "stepping_wall_s": time.monotonic() - (self.anchor if self.anchor is not None else self.started_wall),
             "latency_p50_s": float(np.median(response)), "latency_p99_s": float(np.percentile(response, 99)),
-            "latency_max_s": float(response.max()), "late_steps": int(np.sum(response[1:] > period_wall)),
+            "latency_max_s": float(response.max()), "late_steps": int(np.sum(response > period_wall)),
             "latency_s": [round(float(r), 6) for r in self.response_s],
             **{k: v for k, v in self.counters.items() if not k.startswith("warnings.")},
         })
