@@ -1,10 +1,10 @@
 """A bag played by bag_player (x5, /clock) through the live speed_planner, velocity_predictor
 and ems nodes (separate processes, use_sim_time) gives the setpoints recorded in the bag.
 
-The live EMS decides when a period's forecast and vehicle state are in; the speed profile of
-that period travels on another topic and can arrive after the forecast, then that one
-decision uses the previous profile. So a few steps may differ from the recording (which has
-the same race); the test wants every period decided and at least 90 % of them equal.
+The player plays the plant's next local path at its stamp (not when the recorder got it,
+just after the previous step's setpoint) and waits for the path's readers to hold it, as
+the plant does, so the nodes see each step's inputs as on the vehicle. One period in 50
+may still differ when a wall-clock input timeout of a node fires on a loaded machine.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ BAG = REPO_ROOT / "bags" / "default_300s"
 WINDOW_S = 60.0
 RATE = 5.0
 NODES = ("speed_planner", "velocity_predictor", "ems")
-MIN_EQUAL_FRACTION = 0.9
+MIN_EQUAL_FRACTION = 0.98
 
 
 def node_args(name: str) -> list[str]:

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from bag_samples import NS, write_input_bag
+from bag_samples import NS, battery, genset_state, odom, path_msg, write_bag, write_input_bag
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
-from tracked_ems.bags.player import Playback, PlaybackOptions, TopicQos
+from tracked_ems.bags.player import Playback, PlaybackOptions, TopicQos, header_stamp_ns
 from tracked_ems.bags.reader import BagReader
 from tracked_ems.bags.topics import REQUIRED_INPUT_TOPICS
 
@@ -86,3 +86,34 @@ def test_topic_qos_follows_the_recorded_publishers() -> None:
     assert TopicQos.from_recorded([latched]) == TopicQos(reliable=True, transient_local=True)
     assert TopicQos.from_recorded([latched, volatile]) == TopicQos(reliable=True, transient_local=False)
     assert TopicQos.from_recorded([lossy]) == TopicQos(reliable=False, transient_local=False)
+
+
+def test_schedule_plays_a_message_not_before_its_stamp(tmp_path: Path) -> None:
+    """The plant sends the next step's path (stamp 6 s) during step 5: it is played at 6 s,
+    after the odometry of 5 s and before the odometry of 6 s it belongs to."""
+    msgs = [
+        ("/vehicle/odom", 5 * NS, odom(5 * NS, 1.0, 0.0)),
+        ("/planning/local_path", 5 * NS + 10, path_msg(6 * NS)),
+        ("/vehicle/battery", 5 * NS + 20, battery(5 * NS, 0.5)),
+        ("/vehicle/genset_state", 5 * NS + 20, genset_state(5 * NS, 1500.0)),
+        ("/vehicle/odom", 6 * NS, odom(6 * NS, 1.0, 1.0)),
+        ("/vehicle/battery", 6 * NS, battery(6 * NS, 0.5)),
+        ("/vehicle/genset_state", 6 * NS, genset_state(6 * NS, 1500.0)),
+    ]
+    write_bag(tmp_path / "b", msgs)
+    pb = Playback(BagReader(tmp_path / "b"), PlaybackOptions())
+    order = [(m.topic, play) for play, m in pb.schedule()]
+    assert order == [
+        ("/vehicle/odom", 5 * NS),
+        ("/vehicle/battery", 5 * NS + 20),
+        ("/vehicle/genset_state", 5 * NS + 20),
+        ("/planning/local_path", 6 * NS),
+        ("/vehicle/odom", 6 * NS),
+        ("/vehicle/battery", 6 * NS),
+        ("/vehicle/genset_state", 6 * NS),
+    ]
+    assert (
+        header_stamp_ns(b"\x00\x01\x00\x00" + (7).to_bytes(4, "little") + (9).to_bytes(4, "little"))
+        == 7 * NS + 9
+    )
+    assert header_stamp_ns(b"\x00\x01") is None

@@ -10,6 +10,8 @@ header stamps they would have seen on the vehicle.
 
 from __future__ import annotations
 
+import heapq
+import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -17,6 +19,7 @@ from rosbags.interfaces import Qos, QosDurability, QosReliability
 
 from tracked_ems.bags.reader import BagReader, RawMessage
 from tracked_ems.bags.topics import INPUT_TOPICS, OPTIONAL_INPUT_TOPICS
+from tracked_ems.bags.typestore import typestore
 
 NS_PER_S = 1_000_000_000
 
@@ -62,6 +65,23 @@ class TopicQos:
         return cls(reliable=reliable, transient_local=transient)
 
 
+def header_stamp_ns(data: bytes) -> int | None:
+    """``header.stamp`` of a CDR message whose first field is a std_msgs/Header (None if the
+    bytes are too short or not little-endian CDR)."""
+    if len(data) < 12 or data[:2] != b"\x00\x01":
+        return None
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    return int(sec) * NS_PER_S + int(nanosec)
+
+
+def _starts_with_header(msgtype: str) -> bool:
+    definition = typestore().fielddefs.get(msgtype)
+    if definition is None or not definition[1]:
+        return False
+    name, (_, detail) = definition[1][0]
+    return name == "header" and detail == "std_msgs/msg/Header"
+
+
 class Playback:
     """The selected part of a bag, mapped onto wall time at ``options.rate``."""
 
@@ -94,6 +114,26 @@ class Playback:
 
     def messages(self) -> Iterator[RawMessage]:
         return self.reader.raw_messages(self.topics, self.start_ns, self.end_ns)
+
+    def schedule(self) -> Iterator[tuple[int, RawMessage]]:
+        """``(play_ns, message)`` in playing order: at its log time, or at its header stamp
+        when that is later. The vehicle side may send a message meant for a later instant
+        (the plant simulator sends the next step's local path right after the current
+        step's setpoint); played at its log time it would race the current step's
+        odometry, played at its stamp it comes just before the odometry it belongs to.
+        Ties keep the bag's order."""
+        with_header = {t for t in self.topics if _starts_with_header(self.types[t])}
+        pending: list[tuple[int, int, RawMessage]] = []
+        for seq, msg in enumerate(self.messages()):
+            stamp = header_stamp_ns(msg.data) if msg.topic in with_header else None
+            play = msg.time_ns if stamp is None else min(max(msg.time_ns, stamp), self.end_ns - 1)
+            heapq.heappush(pending, (play, seq, msg))
+            while pending and pending[0][0] <= msg.time_ns:
+                play_ns, _, ready = heapq.heappop(pending)
+                yield play_ns, ready
+        while pending:
+            play_ns, _, ready = heapq.heappop(pending)
+            yield play_ns, ready
 
     def due_s(self, time_ns: int) -> float:
         """Wall seconds after playback start at which a message stamped ``time_ns`` is due."""

@@ -4,8 +4,8 @@ Starts ``bag_recorder`` (sim time; every graph topic except ``/planning/speed_pr
 the planner's output, which replay recomputes and which would be 3/4 of the bag), runs
 ``scripts/launch_graph.sh`` on the same ROS domain, closes the bag when the scenario
 ends, and replays it offline with ``--compare``: a bag whose setpoints the offline replay
-does not reproduce is reported (the live EMS can decide one period on the previous speed
-profile when the profile arrives after the forecast), so it can be recorded again.
+does not reproduce (a node's wall-clock input timeout fired during the recording) is
+recorded again, up to ``--attempts`` times.
 
     python -m tracked_ems.bags.record_graph --scenario default --duration 300 --out bags/default_300s
 """

@@ -6,7 +6,10 @@ Parameters: ``bag`` (required), ``topics`` (default: the four input topics), ``r
 (×, bag seconds per wall second), ``start_offset_s`` / ``end_offset_s`` (window from
 the bag's first message; end 0 = to the end), ``clock`` and ``clock_hz`` (wall rate of
 /clock between messages; /clock also steps to each message's time just before it),
-``wait_for_subscribers_s`` (start once every topic has a subscriber, or after this) and
+A message on a transient-local topic (the local path) is acknowledged by its readers
+before the next message goes out, as the plant simulator does, so a node gets a new path
+before the odometry that needs it. ``wait_for_subscribers_s`` (start once every topic has
+a subscriber, or after this) and
 ``wait_for_nodes`` (names: also wait until these nodes are up and every subscription on
 the played topics is matched, so no node misses the first messages).
 Exits 0 when the window has been played, 2 on a bad bag or parameter, 130 on a signal.
@@ -39,6 +42,7 @@ from tracked_ems.bags.topics import CLOCK_TOPIC, INPUT_TOPICS, message_class
 PUBLISHER_DEPTH = 100
 CLOCK_QOS_DEPTH = 10
 MAX_SLEEP_S = 0.05
+LATCHED_ACK_TIMEOUT_S = 1.0
 
 
 class BagPlayerNode(Node):
@@ -131,8 +135,8 @@ class BagPlayerNode(Node):
         worst_late_s = 0.0
         start = time.monotonic()
         next_clock = 0.0
-        for msg in pb.messages():
-            due = pb.due_s(msg.time_ns)
+        for play_ns, msg in pb.schedule():
+            due = pb.due_s(play_ns)
             while not stop:
                 now = time.monotonic() - start
                 if now >= due:
@@ -145,8 +149,13 @@ class BagPlayerNode(Node):
             if stop:
                 break
             worst_late_s = max(worst_late_s, time.monotonic() - start - due)
-            self._publish_clock(msg.time_ns)
-            self.pubs[msg.topic].publish(msg.data)
+            self._publish_clock(play_ns)
+            pub = self.pubs[msg.topic]
+            pub.publish(msg.data)
+            if self.playback.qos[msg.topic].transient_local and pub.get_subscription_count():
+                # As the vehicle side does: a new path is held by its readers before the
+                # odometry that needs it goes out (another topic, so no order otherwise).
+                pub.wait_for_all_acked(Duration(seconds=LATCHED_ACK_TIMEOUT_S))
             counts[msg.topic] += 1
         self._publish_clock(pb.end_ns - 1)
         for pub in self.pubs.values():
