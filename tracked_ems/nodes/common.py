@@ -161,6 +161,10 @@ class GraphNode(Node):
 
         return wrapper
 
+    def subscribe(self, cls: Any, topic: str, handler: Callable[..., None], qos: QoSProfile) -> Any:
+        """A subscription whose callback never raises (see ``guarded``)."""
+        return self.create_subscription(cls, topic, self.guarded(handler, topic), qos)
+
     # ---------------------------------------------------------------- timers and diagnostics
     def wall_timer(self, period_s: float, callback: Callable[[], None]) -> Timer:
         """A timer on the steady clock (watchdogs and diagnostics run in wall time, also under sim time)."""

@@ -37,20 +37,8 @@ from tracked_ems.ems.supervisor import (
     load_supervisor_params,
 )
 from tracked_ems.model.powertrain import load_powertrain
-from tracked_ems.nodes import convert
-from tracked_ems.nodes.common import (
-    QOS_COMMAND,
-    QOS_STATE,
-    TOPIC_BATTERY,
-    TOPIC_DECISION,
-    TOPIC_FORECAST,
-    TOPIC_GENSET_STATE,
-    TOPIC_ODOM,
-    TOPIC_PROFILE,
-    TOPIC_SETPOINT,
-    GraphNode,
-    run_node,
-)
+from tracked_ems.nodes import common, convert
+from tracked_ems.nodes.common import GraphNode, run_node
 from tracked_ems.nodes.parameters import (
     DP_GRID_SPECS,
     MPC_SPECS,
@@ -92,15 +80,15 @@ class EmsNode(GraphNode):
         self.previous: tuple[float, float] | None = None  # (stamp, speed) of the last decision's state
         self.last: tuple[float, GensetSetpoint, EmsDecision] | None = None
         self.due_since: float | None = None
-        self.set_pub = self.create_publisher(GensetSetpoint, TOPIC_SETPOINT, QOS_COMMAND)
-        self.dec_pub = self.create_publisher(EmsDecision, TOPIC_DECISION, QOS_COMMAND)
+        self.set_pub = self.create_publisher(GensetSetpoint, common.TOPIC_SETPOINT, common.QOS_COMMAND)
+        self.dec_pub = self.create_publisher(EmsDecision, common.TOPIC_DECISION, common.QOS_COMMAND)
         for cls, topic, handler, qos in (
-                (Odometry, TOPIC_ODOM, self.on_odom, QOS_STATE),
-                (BatteryState, TOPIC_BATTERY, self.on_battery, QOS_STATE),
-                (GensetState, TOPIC_GENSET_STATE, self.on_genset, QOS_STATE),
-                (SpeedProfile, TOPIC_PROFILE, self.on_profile, QOS_COMMAND),
-                (VelocityForecast, TOPIC_FORECAST, self.on_forecast, QOS_COMMAND)):
-            self.create_subscription(cls, topic, self.guarded(handler, topic), qos)
+                (Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_STATE),
+                (BatteryState, common.TOPIC_BATTERY, self.on_battery, common.QOS_STATE),
+                (GensetState, common.TOPIC_GENSET_STATE, self.on_genset, common.QOS_STATE),
+                (SpeedProfile, common.TOPIC_PROFILE, self.on_profile, common.QOS_COMMAND),
+                (VelocityForecast, common.TOPIC_FORECAST, self.on_forecast, common.QOS_COMMAND)):
+            self.subscribe(cls, topic, handler, qos)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "waiting for inputs")
 

@@ -28,33 +28,16 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2
 
-from tracked_ems.cli.common import write_json
-from tracked_ems.ems.mpc import charge_value_g_per_soc, load_mpc_params
 from tracked_ems.ems.strategy import Mode
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import load_powertrain
-from tracked_ems.nodes import convert
-from tracked_ems.nodes.common import (
-    QOS_CLOCK,
-    QOS_COMMAND,
-    QOS_LATCHED,
-    QOS_STATE,
-    TOPIC_BATTERY,
-    TOPIC_CLOCK,
-    TOPIC_GENSET_STATE,
-    TOPIC_ODOM,
-    TOPIC_PATH,
-    TOPIC_PROFILE,
-    TOPIC_SETPOINT,
-    TOPIC_SPEED_LIMITS,
-    GraphNode,
-    run_node,
-)
+from tracked_ems.nodes import common, convert
+from tracked_ems.nodes.common import GraphNode, run_node
+from tracked_ems.nodes.graph_report import charge_value_of_config, run_summary, write_run
 from tracked_ems.nodes.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.drive import LocalPath, PathDriver, TraceDriver
 from tracked_ems.sim.plant import Plant, Road, StepRecord
-from tracked_ems.sim.report import write_trace_csv
 from tracked_ems.sim.scenario import PathScenario, load_scenario
 from tracked_ems_msgs.msg import GensetSetpoint as SetpointMsg
 from tracked_ems_msgs.msg import GensetState, SpeedProfile
@@ -95,19 +78,17 @@ class PlantSimNode(GraphNode):
         self.publish_at: float | None = None
         self.anchor: float | None = None  # wall time of step 0's advance: the schedule of the rate
         self.started_wall = time.monotonic()
-        self.clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, QOS_CLOCK)
-        self.odom_pub = self.create_publisher(Odometry, TOPIC_ODOM, QOS_STATE)
-        self.battery_pub = self.create_publisher(BatteryState, TOPIC_BATTERY, QOS_STATE)
-        self.genset_pub = self.create_publisher(GensetState, TOPIC_GENSET_STATE, QOS_STATE)
-        self.path_pub = self.create_publisher(PathMsg, TOPIC_PATH, QOS_LATCHED)
-        self.limits_pub = self.create_publisher(PointCloud2, TOPIC_SPEED_LIMITS, QOS_LATCHED)
+        self.clock_pub = self.create_publisher(Clock, common.TOPIC_CLOCK, common.QOS_CLOCK)
+        self.odom_pub = self.create_publisher(Odometry, common.TOPIC_ODOM, common.QOS_STATE)
+        self.battery_pub = self.create_publisher(BatteryState, common.TOPIC_BATTERY, common.QOS_STATE)
+        self.genset_pub = self.create_publisher(GensetState, common.TOPIC_GENSET_STATE, common.QOS_STATE)
+        self.path_pub = self.create_publisher(PathMsg, common.TOPIC_PATH, common.QOS_LATCHED)
+        self.limits_pub = self.create_publisher(PointCloud2, common.TOPIC_SPEED_LIMITS, common.QOS_LATCHED)
         self.profile_pub = None if isinstance(self.driver, PathDriver) else self.create_publisher(
-            SpeedProfile, TOPIC_PROFILE, QOS_COMMAND)
-        self.create_subscription(SetpointMsg, TOPIC_SETPOINT, self.guarded(self.on_setpoint, TOPIC_SETPOINT),
-                                 QOS_COMMAND)
+            SpeedProfile, common.TOPIC_PROFILE, common.QOS_COMMAND)
+        self.subscribe(SetpointMsg, common.TOPIC_SETPOINT, self.on_setpoint, common.QOS_COMMAND)
         if self.follow:
-            self.create_subscription(SpeedProfile, TOPIC_PROFILE, self.guarded(self.on_profile, TOPIC_PROFILE),
-                                     QOS_COMMAND)
+            self.subscribe(SpeedProfile, common.TOPIC_PROFILE, self.on_profile, common.QOS_COMMAND)
         self.timer = self.wall_timer(1.0, self.on_timer)
         self.timer.cancel()  # type: ignore[no-untyped-call]
         self.log.info(f"{scenario.name}: {type(self.driver).__name__}, dt {p.dt_s} s, rate x{p.rate or 'max'}")
@@ -248,46 +229,25 @@ class PlantSimNode(GraphNode):
         self.poll()
 
     # ---------------------------------------------------------------- the end
-    def result(self) -> RunResult:
-        return RunResult(self.scenario_name, "mpc_graph", self.records, self.modes, [], self.state.soc,
-                         time.monotonic() - self.started_wall, charge_value_g_per_soc_for_config(self.powertrain))
-
     def finish(self) -> None:
         self.finished = True
         if not self.records:
             return
-        result = self.result()
-        summary = result.summary()
-        # step 0 waits for the nodes to start and discover each other: not a latency
-        response = np.array(self.response_s[1:] if len(self.response_s) > 1 else self.response_s or [0.0])
-        period_wall = self.p.dt_s / self.p.rate if self.p.rate > 0 else float("inf")
-        summary.update({
-            "rate": self.p.rate, "seed": self.p.seed,
-            "stepping_wall_s": time.monotonic() - (self.anchor if self.anchor is not None else self.started_wall),
-            "latency_p50_s": float(np.median(response)), "latency_p99_s": float(np.percentile(response, 99)),
-            "latency_max_s": float(response.max()), "late_steps": int(np.sum(response > period_wall)),
-            "latency_s": [round(float(r), 6) for r in self.response_s],
-            **{k: v for k, v in self.counters.items() if not k.startswith("warnings.")},
-        })
-        summary.setdefault("setpoint_timeouts", 0)
-        summary.setdefault("own_plan_steps", 0)
+        result = RunResult(self.scenario_name, "mpc_graph", self.records, self.modes, [], self.state.soc,
+                           time.monotonic() - self.started_wall, charge_value_of_config(self.powertrain))
+        stepping_s = time.monotonic() - (self.anchor if self.anchor is not None else self.started_wall)
+        counters = {k: v for k, v in self.counters.items() if not k.startswith("warnings.")}
+        summary = run_summary(result, self.response_s, self.p.dt_s, self.p.rate, stepping_s,
+                              {"seed": self.p.seed, **counters})
         self.log.info("summary " + json.dumps({k: summary[k] for k in (
             "fuel_g", "fuel_equiv_g", "soc_final", "steps", "setpoint_timeouts", "own_plan_steps", "modes")}))
         if self.p.output_dir:
-            out = Path(self.p.output_dir)
-            write_json(out / "summary.json", summary)
-            write_trace_csv(result, out / "trace.csv")
-            self.log.info(f"wrote {out / 'summary.json'} and {out / 'trace.csv'}")
+            write_run(Path(self.p.output_dir), result, summary)
+            self.log.info(f"wrote summary.json and trace.csv to {self.p.output_dir}")
 
     def diagnostic_values(self) -> dict[str, object]:
         return {"sim_time_s": self.t_s, "steps": len(self.records), "soc": self.state.soc,
                 "fuel_g": self.state.fuel_g, "mode": self.mode.name}
-
-
-def charge_value_g_per_soc_for_config(powertrain: object) -> float:
-    """The fuel value of charge the EMS's MPC uses (config/ems.yaml mpc, else derived)."""
-    configured = load_mpc_params().charge_value_g_per_soc
-    return configured or charge_value_g_per_soc(powertrain)  # type: ignore[arg-type]
 
 
 def main(args: list[str] | None = None) -> int:

@@ -21,18 +21,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import PointCloud2
 
-from tracked_ems.nodes import convert
-from tracked_ems.nodes.common import (
-    QOS_COMMAND,
-    QOS_LATCHED,
-    QOS_STATE,
-    TOPIC_ODOM,
-    TOPIC_PATH,
-    TOPIC_PROFILE,
-    TOPIC_SPEED_LIMITS,
-    GraphNode,
-    run_node,
-)
+from tracked_ems.nodes import common, convert
+from tracked_ems.nodes.common import GraphNode, run_node
 from tracked_ems.nodes.parameters import PLANNER_SPECS, DataclassParameters
 from tracked_ems.planning.curvature import PathGeometry
 from tracked_ems.planning.local_planner import LocalPlanner
@@ -77,12 +67,11 @@ class SpeedPlannerNode(GraphNode):
         self.planner: LocalPlanner | None = None
         self.previous: tuple[float, SpeedProfile, SpeedProfileMsg] | None = None  # (stamp, plan, message)
         self.s_near: float | None = None
-        self.pub = self.create_publisher(SpeedProfileMsg, TOPIC_PROFILE, QOS_COMMAND)
+        self.pub = self.create_publisher(SpeedProfileMsg, common.TOPIC_PROFILE, common.QOS_COMMAND)
         # created in this order so a path sent before an odometry sample is taken before it
-        self.create_subscription(PointCloud2, TOPIC_SPEED_LIMITS,
-                                 self.guarded(self.on_attributes, TOPIC_SPEED_LIMITS), QOS_LATCHED)
-        self.create_subscription(Path, TOPIC_PATH, self.guarded(self.on_path, TOPIC_PATH), QOS_LATCHED)
-        self.create_subscription(Odometry, TOPIC_ODOM, self.guarded(self.on_odom, TOPIC_ODOM), QOS_STATE)
+        self.subscribe(PointCloud2, common.TOPIC_SPEED_LIMITS, self.on_attributes, common.QOS_LATCHED)
+        self.subscribe(Path, common.TOPIC_PATH, self.on_path, common.QOS_LATCHED)
+        self.subscribe(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_STATE)
         self.set_status(DiagnosticStatus.WARN, "no local path yet")
 
     def apply_parameters(self, group: DataclassParameters[PlannerParams]) -> None:

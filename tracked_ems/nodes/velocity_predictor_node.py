@@ -19,16 +19,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 
-from tracked_ems.nodes import convert
-from tracked_ems.nodes.common import (
-    QOS_COMMAND,
-    QOS_STATE,
-    TOPIC_FORECAST,
-    TOPIC_ODOM,
-    TOPIC_PROFILE,
-    GraphNode,
-    run_node,
-)
+from tracked_ems.nodes import common, convert
+from tracked_ems.nodes.common import GraphNode, run_node
 from tracked_ems.nodes.parameters import PREDICTOR_SPECS, TIMING_SPECS, DataclassParameters, NodeTiming
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PredictorParams, load_predictor_params
@@ -51,10 +43,9 @@ class VelocityPredictorNode(GraphNode):
         self.last: tuple[float, VelocityForecast] | None = None
         self.profile_seen = False
         self.predict_time_s = 0.0
-        self.pub = self.create_publisher(VelocityForecast, TOPIC_FORECAST, QOS_COMMAND)
-        self.create_subscription(Odometry, TOPIC_ODOM, self.guarded(self.on_odom, TOPIC_ODOM), QOS_STATE)
-        self.create_subscription(SpeedProfile, TOPIC_PROFILE, self.guarded(self.on_profile, TOPIC_PROFILE),
-                                 QOS_COMMAND)
+        self.pub = self.create_publisher(VelocityForecast, common.TOPIC_FORECAST, common.QOS_COMMAND)
+        self.subscribe(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_STATE)
+        self.subscribe(SpeedProfile, common.TOPIC_PROFILE, self.on_profile, common.QOS_COMMAND)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "no odometry yet")
         self.log.info(f"predictor {self.predictor.name}: H_h {self.params.history_steps}, H_p "
