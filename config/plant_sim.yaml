@@ -7,7 +7,8 @@ plant_sim:
     seed: 0                    # seed of the drive's disturbances (same as `tracked-ems simulate --seed`)
     laps: 1                    # laps of a closed path
     dt_s: 1.0                  # plant / control step (= the EMS control period)
-    horizon_steps: 5           # plan steps the driver takes from the speed profile
+    horizon_steps: 0           # plan steps of the driver (a speed trace's plan): 0 = as `tracked-ems simulate`,
+                               #   max(velocity_predictor horizon_steps, ems mpc.horizon_steps)
     rate: 10.0                 # sim-time speed-up over wall time; 0 = as fast as the lockstep allows
     duration_s: 0.0            # stop after this much sim time; 0 = at the end of the scenario
     follow_planner: true       # the vehicle follows /planning/speed_profile (false: the driver's own plan)

@@ -84,3 +84,20 @@ def test_two_graphs_at_once_do_not_cross_talk(tmp_path: Path) -> None:
     for seed, trace in traces.items():
         assert_matches_offline(trace, offline_reference(SCENARIO, "markov", steps, seed=seed))
     assert traces[0]["v_mps"].tolist() != traces[1]["v_mps"].tolist()  # the seeds do drive differently
+
+
+def test_speed_trace_scenario_through_the_graph(tmp_path: Path) -> None:
+    """A speed-trace scenario: plant_sim publishes the trace's plan as the speed profile (no path,
+    the planner idles); the graph equals the offline loop within 0.5 % (its one friction-braking
+    step, step 67, makes the EMS's road estimate differ from the offline loop's)."""
+    trace_csv = Path("/work/shared/data/cycles/adv_nycc.csv")
+    if not trace_csv.exists():
+        pytest.skip(f"{trace_csv} not available")
+    steps = 90
+    out = tmp_path / "trace"
+    proc = launch(out, "--scenario", str(trace_csv), "--duration", str(steps), "--rate", "0",
+                  "--set", "velocity_predictor:predictor:=markov")
+    assert proc.wait(timeout_s=120) == 0, proc.tail()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps"] == steps and summary["setpoint_timeouts"] == 0
+    assert_matches_offline(read_trace(out / "trace.csv"), offline_reference(str(trace_csv), "markov", steps))

@@ -60,7 +60,7 @@ class PlantSimParams:
     seed: int = 0  # seed of the drive's disturbances
     laps: int = 1  # laps of a closed path
     dt_s: float = 1.0  # plant / control step
-    horizon_steps: int = 5  # length of the plan the driver takes from the profile
+    horizon_steps: int = 0  # plan steps of the driver (a trace's plan); 0 = as `simulate`: max(H_p, MPC horizon)
     rate: float = 10.0  # sim-time speed-up over wall time; 0 = as fast as the lockstep allows
     duration_s: float = 0.0  # stop after this much sim time; 0 = at the end of the scenario
     follow_planner: bool = True  # the vehicle follows /planning/speed_profile (else its own plan)
@@ -78,8 +78,8 @@ class PlantSimParams:
     def __post_init__(self) -> None:
         if not self.scenario:
             raise ValueError("plant_sim.scenario is empty")
-        if self.laps < 1 or self.horizon_steps < 2 or self.seed < 0:
-            raise ValueError("plant_sim: need laps >= 1, horizon_steps >= 2, seed >= 0")
+        if self.laps < 1 or self.horizon_steps == 1 or self.horizon_steps < 0 or self.seed < 0:
+            raise ValueError("plant_sim: need laps >= 1, horizon_steps 0 or >= 2, seed >= 0")
         for name in ("dt_s", "step_timeout_s", "republish_s", "path_ahead_m", "path_republish_m",
                      "diagnostics_period_s"):
             value = getattr(self, name)
@@ -164,7 +164,7 @@ PLANT_SIM_SPECS = {
     "seed": ParamSpec("seed of the drive's disturbances", 0, 2**31 - 1, read_only=True),
     "laps": ParamSpec("laps of a closed path", 1, 10_000, read_only=True),
     "dt_s": ParamSpec("plant / control step [s]", 1e-3, 60.0, read_only=True),
-    "horizon_steps": ParamSpec("plan steps the driver takes from the profile", 2, 1000, read_only=True),
+    "horizon_steps": ParamSpec("plan steps of the driver; 0 = max(predictor, MPC horizon)", 0, 1000, read_only=True),
     "rate": ParamSpec("sim-time speed-up over wall time; 0 = lockstep only", 0.0, 1e4),
     "duration_s": ParamSpec("stop after this much sim time; 0 = scenario end [s]", 0.0, 1e7),
     "follow_planner": ParamSpec("the vehicle follows /planning/speed_profile"),

@@ -28,6 +28,7 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2
 
+from tracked_ems.ems.mpc import load_mpc_params
 from tracked_ems.ems.strategy import Mode
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import load_powertrain
@@ -35,6 +36,7 @@ from tracked_ems.nodes import common, convert
 from tracked_ems.nodes.common import GraphNode, run_node
 from tracked_ems.nodes.graph_report import charge_value_of_config, run_summary, write_run
 from tracked_ems.nodes.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
+from tracked_ems.prediction.params import load_predictor_params
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.drive import LocalPath, PathDriver, TraceDriver
 from tracked_ems.sim.plant import Plant, Road, StepRecord
@@ -54,11 +56,12 @@ class PlantSimNode(GraphNode):
         scenario = load_scenario(p.scenario)
         self.scenario_name = scenario.name
         pt = self.powertrain = load_powertrain()
+        self.horizon = p.horizon_steps or max(load_predictor_params().horizon_steps, load_mpc_params().horizon_steps)
         self.driver: PathDriver | TraceDriver
         if isinstance(scenario, PathScenario):
-            self.driver = PathDriver(scenario, seed=p.seed, laps=p.laps, dt_s=p.dt_s, horizon_steps=p.horizon_steps)
+            self.driver = PathDriver(scenario, seed=p.seed, laps=p.laps, dt_s=p.dt_s, horizon_steps=self.horizon)
         else:
-            self.driver = TraceDriver(scenario, seed=p.seed, dt_s=p.dt_s, horizon_steps=p.horizon_steps)
+            self.driver = TraceDriver(scenario, seed=p.seed, dt_s=p.dt_s, horizon_steps=self.horizon)
         self.follow = p.follow_planner and isinstance(self.driver, PathDriver)
         self.plant = Plant(pt, p.dt_s)
         self.drive = self.driver.initial_state()
@@ -204,7 +207,7 @@ class PlantSimNode(GraphNode):
             self.setpoint, self.mode = sample.setpoint, sample.mode
             self.response_s.append(arrived - self.sent_at)
         if self.follow and self.profile_now is not None:
-            plan = convert.plan_speeds_mps(self.profile_now, self.t_s, p.dt_s, p.horizon_steps)
+            plan = convert.plan_speeds_mps(self.profile_now, self.t_s, p.dt_s, self.horizon)
         else:
             plan = self.driver.plan_speeds_mps(self.drive)
             self.count("own_plan_steps")
