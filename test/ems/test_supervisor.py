@@ -13,9 +13,9 @@ from tracked_ems.ems.strategy import Decision, Mode
 from tracked_ems.ems.supervisor import (
     Supervisor,
     SupervisorParams,
+    forecast_horizon_mps,
     load_supervisor_params,
     ramp_towards,
-    forecast_horizon_mps,
     shift_forecast_mps,
 )
 from tracked_ems.model.genset import GensetSetpoint
