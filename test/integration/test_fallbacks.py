@@ -6,8 +6,10 @@ from __future__ import annotations
 import signal
 import time
 
+import numpy as np
 import pytest
 from graph_helpers import Listener, assert_setpoints_inside_limits, node_cmd
+from helpers import wait_for
 
 pytestmark = pytest.mark.integration
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
@@ -52,3 +54,67 @@ def test_predictor_killed_then_restarted(start_proc) -> None:  # type: ignore[no
                 assert proc.alive(), f"{proc.args[0]} died:\n{proc.tail()}"
     finally:
         listener.close()
+
+
+def test_stale_odometry_holds_then_ramps_to_safe_idle(start_proc) -> None:  # type: ignore[no-untyped-def]
+    """The EMS on wall-clock time, fed by the test at 1 Hz: odometry stops -> after 2 periods the
+    last safe setpoint is held, 3 periods later the setpoint ramps to safe idle."""
+    from rclpy.clock import Clock
+
+    from tracked_ems.nodes import common, convert
+    from tracked_ems_msgs.msg import GensetSetpoint
+
+    MODE_HOLD, MODE_SAFE_IDLE = 3, 4
+    listener = Listener({common.TOPIC_SETPOINT: GensetSetpoint})
+    try:
+        cmd = node_cmd("ems")
+        cmd[cmd.index("use_sim_time:=true")] = "use_sim_time:=false"
+        start_proc(cmd, name="ems")
+        node = listener.node
+        topics = (common.TOPIC_ODOM, common.TOPIC_BATTERY, common.TOPIC_GENSET_STATE, common.TOPIC_FORECAST)
+        pubs = {t: node.create_publisher(message_class_of(t), t, common.QOS_STATE if t != common.TOPIC_FORECAST
+                                         else common.QOS_COMMAND) for t in topics}
+        listener.wait(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, "the EMS subscribed")
+        clock = Clock()
+        got = listener.msgs[common.TOPIC_SETPOINT]
+        sent = {"t": -1e9}
+
+        def feed(with_odom: bool) -> None:
+            now = clock.now().nanoseconds * 1e-9
+            if now - sent["t"] < 1.0:
+                listener.spin()
+                return
+            sent["t"] = now
+            if with_odom:
+                pubs[common.TOPIC_ODOM].publish(convert.odom_msg(now, 0.0, 0.0, 0.0, 3.0, 0.0, "map", "base_link"))
+            pubs[common.TOPIC_BATTERY].publish(convert.battery_msg(now, 0.7, 650.0, 5000.0, 96.0))
+            pubs[common.TOPIC_GENSET_STATE].publish(convert.genset_state_msg(
+                convert.GensetSample(now, 2000.0, 100.0, 95.0, 3.0, 18000.0)))
+            pubs[common.TOPIC_FORECAST].publish(convert.forecast_msg(convert.ForecastSample(
+                now, "test", 1.0, 3.0, np.full(5, 3.0), np.zeros(0))))
+            listener.spin()
+
+        wait_for(lambda: [m.mode for _, m in got][-2:] == [MODE_MPC] * 2, 30, what="MPC setpoints",
+                 step=lambda: feed(True))
+        stopped = time.monotonic()
+        wait_for(lambda: MODE_HOLD in [m.mode for t, m in got if t > stopped], 10, what="hold",
+                 step=lambda: feed(False))
+        held = next(m for t, m in got if t > stopped and m.mode == MODE_HOLD)
+        last_mpc = [m for t, m in got if m.mode == MODE_MPC][-1]
+        assert (held.engine_speed_rpm, held.generator_torque_nm) == (last_mpc.engine_speed_rpm,
+                                                                      last_mpc.generator_torque_nm)
+        wait_for(lambda: MODE_SAFE_IDLE in [m.mode for t, m in got if t > stopped], 10, what="safe idle",
+                 step=lambda: feed(False))
+        hold_s = next(t for t, m in got if t > stopped and m.mode == MODE_HOLD) - stopped
+        assert 1.5 <= hold_s <= 4.5, f"hold after {hold_s:.1f} s (state timeout 2 periods)"
+        idle = [m for t, m in got if m.mode == MODE_SAFE_IDLE]
+        assert all(b.generator_torque_nm <= a.generator_torque_nm for a, b in zip(idle, idle[1:]))
+        assert_setpoints_inside_limits([m for _, m in got])
+    finally:
+        listener.close()
+
+
+def message_class_of(topic: str):  # type: ignore[no-untyped-def]
+    from tracked_ems.bags.topics import GRAPH_TOPICS, message_class
+
+    return message_class(GRAPH_TOPICS[topic])

@@ -36,7 +36,9 @@ class Graph:
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
-    from tracked_ems.nodes.common import TOPIC_FORECAST, TOPIC_PROFILE, TOPIC_SETPOINT
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from tracked_ems.nodes.common import TOPIC_DIAGNOSTICS, TOPIC_FORECAST, TOPIC_PROFILE, TOPIC_SETPOINT
     from tracked_ems_msgs.msg import GensetSetpoint, SpeedProfile, VelocityForecast
 
     logs = tmp_path_factory.mktemp("robustness")
@@ -45,7 +47,7 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
         ("speed_planner", node_cmd("speed_planner")),
         ("plant_sim", node_cmd("plant_sim", scenario="stop_and_go", rate=10.0)))}
     listener = Listener({TOPIC_SETPOINT: GensetSetpoint, TOPIC_PROFILE: SpeedProfile,
-                         TOPIC_FORECAST: VelocityForecast})
+                         TOPIC_FORECAST: VelocityForecast, TOPIC_DIAGNOSTICS: DiagnosticArray})
     g = Graph(procs, listener)
     try:
         listener.wait(lambda: len(g.setpoint_stamps()) >= 8, 60, "the graph running (8 setpoints)")
@@ -210,3 +212,17 @@ def test_out_of_range_parameter_is_rejected_on_a_runtime_set(graph: Graph) -> No
     assert get_param("ems", "supervisor.solve_budget_s") == 0.3
     started = len(graph.setpoint_stamps())
     listener.wait(lambda: len(graph.setpoint_stamps()) >= started + 3, 30, "setpoints after the parameter changes")
+
+
+def test_every_node_publishes_diagnostics(graph: Graph) -> None:
+    from tracked_ems.nodes.common import TOPIC_DIAGNOSTICS
+
+    def statuses() -> dict[str, dict[str, str]]:
+        return {st.name: {kv.key: kv.value for kv in st.values} for _, msg in graph.listener.msgs[TOPIC_DIAGNOSTICS]
+                for st in msg.status}
+
+    names = {f"tracked_ems/{n}" for n in ("ems", "velocity_predictor", "speed_planner", "plant_sim")}
+    got = graph.listener.wait(lambda: statuses() if names <= set(statuses()) else None, 20, "diagnostics of all nodes")
+    assert "last_decision_stamp_s" in got["tracked_ems/ems"]
+    assert got["tracked_ems/velocity_predictor"]["predictor"] == "markov"
+    assert int(got["tracked_ems/plant_sim"]["steps"]) > 0
