@@ -17,6 +17,9 @@ pytestmark = pytest.mark.integration
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
 
 SCENARIO = "stop_and_go"  # its first 2 min: a start, the first stop and its dwell, the departure
+# Equality runs wait long for every input (a loaded CI machine must not make a node go on without one).
+PATIENT = ("--set", "ems:node.input_wait_s:=10.0", "--set", "velocity_predictor:node.input_wait_s:=10.0",
+           "--set", "plant_sim:step_timeout_s:=30.0", "--set", "plant_sim:profile_wait_s:=10.0")
 
 
 def launch(out: Path, *args: str, env: dict[str, str] | None = None, name: str = "launch"):  # type: ignore[no-untyped-def]
@@ -28,7 +31,7 @@ def test_graph_equals_the_offline_loop(tmp_path: Path) -> None:
     every control period, and fuel and SOC equal to `run_mpc` on the same scenario within 0.5 %."""
     steps = 120
     out = tmp_path / "graph"
-    proc = launch(out, "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0")
+    proc = launch(out, "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0", *PATIENT)
     code = proc.wait(timeout_s=120)
     assert code == 0, proc.tail()
     summary = json.loads((out / "summary.json").read_text())
@@ -73,7 +76,7 @@ def test_two_graphs_at_once_do_not_cross_talk(tmp_path: Path) -> None:
     steps = 40
     env = {"ROS_DOMAIN_ID": ""}  # not given: each launch reserves a free one
     procs = {seed: launch(tmp_path / f"seed{seed}", "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0",
-                          "--seed", str(seed), "--set", "velocity_predictor:predictor:=markov", env=env,
+                          "--seed", str(seed), "--set", "velocity_predictor:predictor:=markov", *PATIENT, env=env,
                           name=f"launch{seed}") for seed in (0, 1)}
     domains = {}
     for seed, proc in procs.items():
@@ -96,7 +99,7 @@ def test_speed_trace_scenario_through_the_graph(tmp_path: Path) -> None:
     steps = 90
     out = tmp_path / "trace"
     proc = launch(out, "--scenario", str(trace_csv), "--duration", str(steps), "--rate", "0",
-                  "--set", "velocity_predictor:predictor:=markov")
+                  "--set", "velocity_predictor:predictor:=markov", *PATIENT)
     assert proc.wait(timeout_s=120) == 0, proc.tail()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["steps"] == steps and summary["setpoint_timeouts"] == 0
