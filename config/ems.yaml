@@ -15,7 +15,7 @@ ems:
       soc_pull_g_per_soc2: 20000.0   # terminal: soft quadratic pull to soc_target (equilibrium offset ~ dlambda / 2 pull)
       w_fuel: 1.0            # eq4: omega_1
       w_soc_per_s: 2000.0    # eq4: omega_2 per second
-      report_plan: false     # roll the optimum out over the horizon for /ems/decision (costs ~H x 0.15 ms)
+      report_plan: true      # roll the optimum out over the horizon for /ems/decision (offline loop: off)
     global_dp:
       soc_points: 81                      # second pass, over the band the optimal SOC uses (+ final-SOC node)
       coarse_soc_points: 21               # first pass, over [soc_min, soc_max]

@@ -6,7 +6,8 @@
 #
 #   scripts/demo.sh            environment: OUT (default out/), DEMO_RATE (default 20),
 #                              DEMO_SCENARIO (default default), DEMO_DURATION (default: whole)
-# Writes OUT/demo/{summary.json,trace.csv,logs/,bag/,plots/*.png,offline.json,offline_trace.csv}.
+# Writes OUT/demo/{summary.json,trace.csv,logs/,bag/,plots/*.png,offline.json,offline_trace.csv,
+# rule.json,global_dp.json}.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -27,6 +28,9 @@ echo "demo: node graph on '$scenario' at x$rate sim time (logs in $RUN/logs)"
 echo "demo: the same scenario through the offline closed loop"
 offline=(--scenario "$scenario" --strategy mpc --json "$RUN/offline.json" --trace "$RUN/offline_trace.csv")
 tracked-ems simulate "${offline[@]}"
+echo "demo: the paper's baseline (power-following rule) and the optimum (global DP) on the same drive"
+tracked-ems simulate --scenario "$scenario" --strategy rule --json "$RUN/rule.json"
+tracked-ems simulate --scenario "$scenario" --strategy global-dp --json "$RUN/global_dp.json"
 
 echo
 python -m tracked_ems.nodes.graph_report --run "$RUN" --offline "$RUN/offline.json" \

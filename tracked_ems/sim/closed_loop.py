@@ -156,7 +156,9 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
         actual = Road(float(drive.grade_rad[k]), float(drive.rolling_resistance[k]), float(drive.curvature_1pm[k]))
         v_start = state.v_mps
         state, record = plant.step(state, actual, float(drive.v_mps[k + 1]), decision.setpoint)
-        road = estimate_road(record.p_req_w, v_start, state.v_mps, dt, record.yaw_rate_radps, vehicle, road)
+        # what an EMS on the vehicle can measure: genset + battery power (demand + friction braking)
+        measured_bus_w = record.p_gen_w + record.p_batt_w
+        road = estimate_road(measured_bus_w, v_start, state.v_mps, dt, record.yaw_rate_radps, vehicle, road)
         records.append(record)
         modes.append(decision.mode)
     if not records:

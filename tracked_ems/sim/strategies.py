@@ -44,7 +44,9 @@ def run_mpc(
         if predictor == ORACLE
         else PredictedDemand(drive, load_predictor(predictor), horizon)
     )
-    mpc = Mpc(powertrain, mpc_params, load_dp_grid(), drive.dt_s, name=f"mpc_{predictor}")
+    # the offline loop keeps only the setpoint: no horizon rollout for /ems/decision
+    mpc = Mpc(powertrain, replace(mpc_params, report_plan=False), load_dp_grid(), drive.dt_s,
+              name=f"mpc_{predictor}")
     result = run_drive(drive, mpc, source, powertrain, mpc.charge_value)
     result.extra.update({"predictor": predictor, "horizon_steps": horizon, "cost": mpc_params.cost})
     return result
