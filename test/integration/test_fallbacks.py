@@ -40,8 +40,14 @@ def test_predictor_killed_then_restarted(start_proc) -> None:  # type: ignore[no
         fallback_s = next(t for t, m in got if t >= killed and m.mode == MODE_RULE) - killed
         assert fallback_s <= 2.0, f"fallback after {fallback_s:.2f} s"
         listener.wait(lambda: modes_since(killed).count(MODE_RULE) >= 3, 10, "setpoints going on in the rule mode")
+        # one decision per control period; a period whose inputs the plant re-sent (it waits for a late
+        # setpoint under load) gets the same setpoint again, never a different one
+        by_stamp: dict[int, tuple[float, float, int]] = {}
+        for _, m in got:
+            key = (m.engine_speed_rpm, m.generator_torque_nm, m.mode)
+            assert by_stamp.setdefault(m.header.stamp.sec, key) == key, "two different setpoints for one period"
         stamps = [m.header.stamp.sec for _, m in got]
-        assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps), "one setpoint per control period"
+        assert stamps == sorted(stamps), "setpoint stamps go backwards"
 
         restarted = time.monotonic()
         start_proc(predictor, name="velocity_predictor_again")
