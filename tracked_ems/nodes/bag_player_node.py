@@ -17,13 +17,10 @@ Exits 0 when the window has been played, 2 on a bad bag or parameter, 130 on a s
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
-from types import FrameType
 from typing import Any
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
@@ -31,13 +28,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 from rosgraph_msgs.msg import Clock
 
 from tracked_ems.bags.player import NS_PER_S, Playback, PlaybackOptions, TopicQos
 from tracked_ems.bags.reader import BagReader
 from tracked_ems.bags.topics import CLOCK_TOPIC, INPUT_TOPICS, message_class
+from tracked_ems.nodes.lifecycle import init_ros
 
 PUBLISHER_DEPTH = 100
 CLOCK_QOS_DEPTH = 10
@@ -187,14 +184,7 @@ def _range(description: str, lo: float, hi: float) -> ParameterDescriptor:
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[int] = []
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        stop.append(signum)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = init_ros(args)
     try:
         node = BagPlayerNode()
     except ValueError as exc:

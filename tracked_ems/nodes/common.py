@@ -17,14 +17,11 @@ QoS per topic (DESIGN.md "Topics"), all reliable, keep-last (a slow reader never
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
-from types import FrameType
 from typing import Any, TypeVar
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
@@ -35,11 +32,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.timer import Timer
 from rclpy.utilities import try_shutdown
 
 from tracked_ems.nodes.convert import diagnostic_status
+from tracked_ems.nodes.lifecycle import init_ros
 from tracked_ems.nodes.parameters import DataclassParameters, ParamSpec
 
 T = TypeVar("T")
@@ -191,14 +188,7 @@ class GraphNode(Node):
 
 def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
     """Create the node, spin until SIGINT/SIGTERM or the node finishes, shut down cleanly."""
-    rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[int] = []
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        stop.append(signum)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = init_ros(args)
     try:
         node = factory()
     except (ValueError, ParameterException) as exc:
