@@ -134,7 +134,15 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
     qos = {common.TOPIC_PATH: common.QOS_LATCHED, common.TOPIC_SPEED_LIMITS: common.QOS_LATCHED}
     pubs = {topic: node.create_publisher(message_class(topic), topic, qos.get(topic, common.QOS_STATE))
             for topic in messages}
-    graph.listener.wait(lambda: all(p.get_subscription_count() for p in pubs.values()), 20, "injectors matched")
+    reads = {"speed_planner": (common.TOPIC_PATH, common.TOPIC_SPEED_LIMITS, common.TOPIC_ODOM),
+             "velocity_predictor": (common.TOPIC_ODOM, common.TOPIC_PROFILE),
+             "ems": (common.TOPIC_ODOM, common.TOPIC_BATTERY, common.TOPIC_GENSET_STATE, common.TOPIC_PROFILE,
+                     common.TOPIC_FORECAST),
+             "plant_sim": (common.TOPIC_SETPOINT, common.TOPIC_PROFILE)}
+    readers = {topic: sum(topic in topics for topics in reads.values()) for topic in messages}
+    # every reader of a topic matched to the injector (one match is not enough: discovery is per pair)
+    graph.listener.wait(lambda: all(p.get_subscription_count() >= readers[t] for t, p in pubs.items()), 20,
+                        "injectors matched by every reader")
     before = len(graph.setpoint_stamps())
     rounds = 20
     for _ in range(rounds):
@@ -155,11 +163,6 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
     for msg in graph.outputs(common.TOPIC_PROFILE):
         assert all(0.0 <= v <= 8.0 + 1e-9 for v in msg.v_mps) and all(math.isfinite(v) for v in msg.v_mps)
     # each node warned about each bad input topic it reads, throttled (not once per message)
-    reads = {"speed_planner": (common.TOPIC_PATH, common.TOPIC_SPEED_LIMITS, common.TOPIC_ODOM),
-             "velocity_predictor": (common.TOPIC_ODOM, common.TOPIC_PROFILE),
-             "ems": (common.TOPIC_ODOM, common.TOPIC_BATTERY, common.TOPIC_GENSET_STATE, common.TOPIC_PROFILE,
-                     common.TOPIC_FORECAST),
-             "plant_sim": (common.TOPIC_SETPOINT, common.TOPIC_PROFILE)}
     for name, topics in reads.items():
         log = graph.procs[name].output()
         for topic in topics:
