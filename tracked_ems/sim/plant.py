@@ -10,9 +10,9 @@ beyond its limit, the genset's torque is reduced.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
-from tracked_ems.model.genset import GensetSetpoint, GensetStep
+from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.model.vehicle import max_acceleration_mps2, step_demand_w
 
@@ -100,7 +100,7 @@ class Plant:
         if p_req + p_brake - gs.p_gen_w < -charge_lim - 1e-9:
             capped = pt.genset.step(state.engine_speed_rpm, command.engine_speed_rpm, command.generator_torque_nm,
                                     dt, p_gen_max_w=p_req + p_brake + charge_lim)
-            gs = GensetStep(**{**capped.__dict__, "limited": True})
+            gs = replace(capped, limited=True)
         p_batt = p_req + p_brake - gs.p_gen_w
 
         soc_next = float(pt.battery.soc_next(state.soc, p_batt, dt))
