@@ -79,13 +79,17 @@ def qos(reliability: QosReliability, durability: QosDurability) -> Qos:
 
 
 def test_topic_qos_follows_the_recorded_publishers() -> None:
-    assert TopicQos.from_recorded([]) == TopicQos(reliable=True, transient_local=True)
+    # Nothing recorded: the graph's QoS for its topics, latched-compatible for others.
+    assert TopicQos.from_recorded("/planning/local_path", []) == TopicQos(reliable=True, transient_local=True)
+    assert TopicQos.from_recorded("/vehicle/odom", []) == TopicQos(reliable=True, transient_local=False)
+    assert TopicQos.from_recorded("/other/topic", []) == TopicQos(reliable=True, transient_local=True)
     latched = qos(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
     volatile = qos(QosReliability.RELIABLE, QosDurability.VOLATILE)
     lossy = qos(QosReliability.BEST_EFFORT, QosDurability.VOLATILE)
-    assert TopicQos.from_recorded([latched]) == TopicQos(reliable=True, transient_local=True)
-    assert TopicQos.from_recorded([latched, volatile]) == TopicQos(reliable=True, transient_local=False)
-    assert TopicQos.from_recorded([lossy]) == TopicQos(reliable=False, transient_local=False)
+    odom = "/vehicle/odom"
+    assert TopicQos.from_recorded(odom, [latched]) == TopicQos(reliable=True, transient_local=True)
+    assert TopicQos.from_recorded(odom, [latched, volatile]) == TopicQos(reliable=True, transient_local=False)
+    assert TopicQos.from_recorded(odom, [lossy]) == TopicQos(reliable=False, transient_local=False)
 
 
 def test_schedule_plays_a_message_not_before_its_stamp(tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from rosbags.interfaces import Qos, QosDurability, QosReliability
 
 from tracked_ems.bags.reader import BagReader, RawMessage
-from tracked_ems.bags.topics import INPUT_TOPICS, OPTIONAL_INPUT_TOPICS
+from tracked_ems.bags.topics import GRAPH_TOPICS, INPUT_TOPICS, LATCHED_TOPICS, OPTIONAL_INPUT_TOPICS
 from tracked_ems.bags.typestore import typestore
 
 NS_PER_S = 1_000_000_000
@@ -51,15 +51,17 @@ class PlaybackOptions:
 @dataclass(frozen=True)
 class TopicQos:
     """The QoS the player offers on a topic: the recorded publishers' when the bag has
-    it, otherwise reliable + transient-local (compatible with every subscriber)."""
+    it; otherwise the graph's for its own topics (reliable; transient-local only for the
+    latched path topics), and reliable + transient-local (compatible with every
+    subscriber) for any other topic."""
 
     reliable: bool
     transient_local: bool
 
     @classmethod
-    def from_recorded(cls, offered: Sequence[Qos]) -> TopicQos:
+    def from_recorded(cls, topic: str, offered: Sequence[Qos]) -> TopicQos:
         if not offered:
-            return cls(reliable=True, transient_local=True)
+            return cls(reliable=True, transient_local=topic in LATCHED_TOPICS or topic not in GRAPH_TOPICS)
         reliable = all(q.reliability != QosReliability.BEST_EFFORT for q in offered)
         transient = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
         return cls(reliable=reliable, transient_local=transient)
@@ -105,7 +107,7 @@ class Playback:
             span = (reader.end_ns - reader.start_ns) / NS_PER_S
             raise ValueError(f"start offset {options.start_offset_s} s is past the bag's end ({span:.3f} s)")
         self.types = {t: topics[t].msgtype for t in self.topics}
-        self.qos = {t: TopicQos.from_recorded(topics[t].offered_qos) for t in self.topics}
+        self.qos = {t: TopicQos.from_recorded(t, topics[t].offered_qos) for t in self.topics}
 
     @property
     def duration_s(self) -> float:
