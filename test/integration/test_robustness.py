@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,8 @@ from helpers import Proc, start_process
 pytestmark = pytest.mark.integration
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
 
+MIN_ROUNDS = 20
+INJECT_TIMEOUT_S = 20.0
 INJECTED = "injected"  # frame_id of the test's own (bad) messages, so its listener can tell them apart
 
 
@@ -143,14 +146,24 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
     # every reader of a topic matched to the injector (one match is not enough: discovery is per pair)
     graph.listener.wait(lambda: all(p.get_subscription_count() >= readers[t] for t, p in pubs.items()), 20,
                         "injectors matched by every reader")
+    def warnings(name: str, topic: str) -> int:
+        return len(re.findall(rf"WARN.*ignoring bad message on {re.escape(topic)}:", graph.procs[name].output()))
+
+    def all_warned() -> bool:
+        return all(warnings(name, topic) for name, topics in reads.items() for topic in topics)
+
+    # Inject until every node has warned about every bad topic it reads: a writer that matched
+    # a reader may still be unknown to that reader, which drops an unknown writer's samples.
     before = len(graph.setpoint_stamps())
-    rounds = 20
-    for _ in range(rounds):
+    start, rounds = time.monotonic(), 0
+    while rounds < MIN_ROUNDS or (not all_warned() and time.monotonic() - start < INJECT_TIMEOUT_S):
         for topic, msgs in messages.items():
             for msg in msgs:
                 pubs[topic].publish(msg)
         for _ in range(3):
             graph.listener.spin()
+        rounds += 1
+    injected_s = time.monotonic() - start
     # the graph goes on, every node alive, the outputs inside their limits
     graph.listener.wait(lambda: len(graph.setpoint_stamps()) >= before + 10, 30, "10 more setpoints")
     for name, proc in graph.procs.items():
@@ -163,12 +176,14 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
     for msg in graph.outputs(common.TOPIC_PROFILE):
         assert all(0.0 <= v <= 8.0 + 1e-9 for v in msg.v_mps) and all(math.isfinite(v) for v in msg.v_mps)
     # each node warned about each bad input topic it reads, throttled (not once per message)
+    graph.listener.wait(all_warned, 10, "a warning from every node about every bad topic it reads")
+    allowed = 2 + int(injected_s / common.WARN_THROTTLE_S)
     for name, topics in reads.items():
         log = graph.procs[name].output()
         for topic in topics:
-            lines = re.findall(rf"WARN.*ignoring bad message on {re.escape(topic)}:", log)
             sent = rounds * len(messages[topic])
-            assert 1 <= len(lines) <= 3, f"{name}: {len(lines)} warnings for {sent} bad {topic} messages"
+            assert 1 <= warnings(name, topic) <= allowed, (
+                f"{name}: {warnings(name, topic)} warnings for {sent} bad {topic} messages in {injected_s:.1f} s")
         assert "Traceback" not in log, log
 
 
