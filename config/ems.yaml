@@ -8,7 +8,7 @@ ems:
       speed_points: 12       # engine speed grid over [engine_speed_min_rpm, engine_speed_max_rpm]
       power_points: 41       # genset electric power levels over [0, genset_power_max_w]
     mpc:
-      horizon_steps: 20      # beyond the paper (5 s): CNN-LSTM for its 5 s, the planned profile to 20 s
+      horizon_steps: 5       # the paper's 5 s (CNN-LSTM); longer (e.g. 20) uses the planned profile beyond its 5 s
       cost: terminal         # terminal (fuel + value of stored charge) | eq4 (paper's eq. 4)
       soc_points: 21         # local SOC grid over what the horizon can reach
       charge_value_g_per_soc: 0.0   # 0 = derive from the genset's best average efficiency

@@ -21,25 +21,10 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 132
+  - message_count: 130
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 4294967295
-          sec: 2147483647
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 4294967295
-          sec: 2147483647
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 4294967295
-          sec: 2147483647
-        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 4294967295
@@ -197,7 +182,7 @@ rosbag2_bagfile_information:
       type: tracked_ems_msgs/msg/GensetState
       type_description_hash: 
         RIHS01_96d4d328e5cecf1515f90b0617cc40aec64f9709047fbd9dbe2f7430f8e4c60d
-  - message_count: 300
+  - message_count: 301
     topic_metadata:
       name: /ems/velocity_forecast
       offered_qos_profiles:
@@ -220,7 +205,7 @@ rosbag2_bagfile_information:
       type: tracked_ems_msgs/msg/VelocityForecast
       type_description_hash: 
         RIHS01_1232fa17f3fdbdfa912058c61eabaed72ff105265f1c1597b4c2699b2a7616f6
-  - message_count: 300
+  - message_count: 301
     topic_metadata:
       name: /ems/genset_setpoint
       offered_qos_profiles:
