@@ -5,7 +5,9 @@
   recorded by the graph for the benchmark (``bags/default_300s`` in quick mode); bag
   seconds per wall second of the replay loop (target >= 1000x), and of the whole command.
 - ``live``: ``bag_player`` at x10 through the live planner, predictor and EMS nodes;
-  periods whose setpoint arrived before the next period's odometry (target: all).
+  periods decided, and decided within one period (wall) of their odometry's arrival (target:
+  all). The player keeps the bag's schedule, so after a stall of its own it sends the late
+  odometry and the next one back to back; the deadline counts from the odometry the EMS had.
 - ``recorder``: ``bag_recorder`` in its own process recording the graph at x1 (``graph_x1``)
   and, full run, as fast as the lockstep goes (while making the 30 min bag), and the
   load generator at 1.2 kHz aggregate (``stress``): CPU seconds / wall seconds of the
@@ -157,7 +159,7 @@ def live_replay(bag: Path, window_s: float, rate: float, workdir: Path) -> dict[
 
             return on_msg
 
-        probe.create_subscription(GensetSetpoint, "/ems/genset_setpoint", arrived("setpoint"), qos)
+        setpoints_sub = probe.create_subscription(GensetSetpoint, "/ems/genset_setpoint", arrived("setpoint"), qos)
         probe.create_subscription(Odometry, "/vehicle/odom", arrived("odom"), qos)
         root = Path(__file__).resolve().parents[2]
         for name in nodes:
@@ -166,6 +168,9 @@ def live_replay(bag: Path, window_s: float, rate: float, workdir: Path) -> dict[
                 [sys.executable, "-m", f"tracked_ems.nodes.{name}_node", "--ros-args", "-p", "use_sim_time:=true",
                  "--params-file", str(root / "config" / f"{name}.yaml")],
                 stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True))  # fmt: skip
+        matched_by = time.monotonic() + 60.0  # the player waits for the nodes; the probe must hear the EMS too
+        while setpoints_sub.get_publisher_count() == 0 and time.monotonic() < matched_by:
+            executor.spin_once(timeout_sec=0.02)
         player = subprocess.Popen(
             [sys.executable, "-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}",
              "-p", f"rate:={rate}", "-p", f"end_offset_s:={window_s}", "-p", "wait_for_subscribers_s:=60.0",
@@ -191,7 +196,7 @@ def live_replay(bag: Path, window_s: float, rate: float, workdir: Path) -> dict[
         try_shutdown(context=context)
     odom, setpoints = arrivals["odom"], arrivals["setpoint"]
     periods = sorted(t for t in odom if t + 1.0 in odom)  # periods with a next one to beat
-    met = [t for t in periods if t in setpoints and setpoints[t] <= odom[t + 1.0]]
+    met = [t for t in periods if t in setpoints and setpoints[t] - odom[t] <= 1.0 / rate]
     latency = [setpoints[t] - odom[t] for t in periods if t in setpoints]
     return {
         "rate": rate,
@@ -200,6 +205,7 @@ def live_replay(bag: Path, window_s: float, rate: float, workdir: Path) -> dict[
         "decided": sum(1 for t in periods if t in setpoints),
         "met_deadline": len(met),
         "all_met": len(met) == len(periods) > 0,
+        "missed_stamps_s": [t for t in periods if t not in met][:10],
         "odom_to_setpoint_p50_s": float(np.median(latency)) if latency else None,
         "odom_to_setpoint_max_s": float(np.max(latency)) if latency else None,
         "period_wall_s": 1.0 / rate,

@@ -69,11 +69,11 @@ def bench_global_dp() -> dict[str, Any]:
 
 def bench_closed_loop() -> dict[str, Any]:
     """Planner + driver (the drive), CNN-LSTM forecasts, MPC and plant on the default scenario,
-    at the default horizon and at the paper's 5 s."""
+    at the default horizon (the paper's 5 s) and at 20 s (the predictor's 5 s, then the plan)."""
     pt = load_powertrain()
     base = load_mpc_params()
     out: dict[str, Any] = {"predictor": "cnn_lstm", "scenario": "default"}
-    for label, horizon in (("default_horizon", base.horizon_steps), ("horizon_5s", 5)):
+    for label, horizon in (("default_horizon", base.horizon_steps), ("horizon_20s", 20)):
         tick = time.perf_counter()
         drive = drive_scenario(load_scenario("default"), horizon_steps=max(5, horizon))
         drive_s = time.perf_counter() - tick
