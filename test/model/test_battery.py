@@ -6,6 +6,7 @@ from tracked_ems.model.battery import (
     battery_power_from_dsoc_w,
     soc_next,
     soc_rate_per_s,
+    terminal_voltage_v,
 )
 from tracked_ems.model.powertrain import load_powertrain
 
@@ -27,6 +28,17 @@ def test_eq12_inverts_eq6():
     assert battery_power_from_dsoc_w(dsoc, 330.0, 0.03, CAPACITY_AS, 1.0) == pytest.approx(45000.0, rel=1e-9)
     # by hand: dSOC = -1e-4 -> I = 34.56 A, P = 330*34.56 - 34.56^2*0.03 = 11404.8 - 35.831808
     assert battery_power_from_dsoc_w(-1e-4, 330.0, 0.03, CAPACITY_AS, 1.0) == pytest.approx(11368.968192, rel=1e-12)
+
+
+def test_terminal_voltage_by_hand():
+    # the eq. 5 current of test_eq5: 100.926 A; V = 330 - 0.03 * 100.926 = 326.972 V, and V I = P
+    v = terminal_voltage_v(330.0, 0.03, 33000.0)
+    assert v == pytest.approx(330.0 - 0.03 * 100.92600532276492, rel=1e-12)
+    assert v * 100.92600532276492 == pytest.approx(33000.0, rel=1e-12)
+    assert terminal_voltage_v(330.0, 0.02, -20000.0) > 330.0  # charging lifts it above Voc
+    assert terminal_voltage_v(330.0, 0.03, 0.0) == 330.0
+    with pytest.raises(ValueError, match="maximum"):
+        terminal_voltage_v(330.0, 0.03, 330.0**2 / (4 * 0.03) * 1.01)
 
 
 def test_power_beyond_pack_maximum_is_an_error():

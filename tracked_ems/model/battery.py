@@ -49,6 +49,16 @@ def battery_power_from_dsoc_w(
     )
 
 
+def terminal_voltage_v(voc_v: ArrayLike, r_ohm: ArrayLike, p_batt_w: ArrayLike) -> FloatArray:
+    """Terminal voltage V = Voc - R I at power P = V I, with I the eq. (5) current
+    (Voc - sqrt(Voc^2 - 4 R P)) / (2 R): V = (Voc + sqrt(Voc^2 - 4 R P)) / 2."""
+    voc = np.asarray(voc_v, dtype=float)
+    disc = voc**2 - 4.0 * np.asarray(r_ohm, dtype=float) * np.asarray(p_batt_w, dtype=float)
+    if np.any(disc < 0):
+        raise ValueError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p_batt_w):.0f} W")
+    return np.asarray(0.5 * (voc + np.sqrt(disc)), dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class Battery:
     """The pack: tables from the derived maps, limits and capacity from the parameters."""
@@ -84,6 +94,10 @@ class Battery:
     def soc_next(self, soc: ArrayLike, p_batt_w: ArrayLike, dt_s: float) -> FloatArray:
         """Eq. (6) with this pack's Voc(SOC), R(SOC) and capacity."""
         return soc_next(soc, self.voc_v(soc), self.r_ohm(soc, p_batt_w), p_batt_w, self.capacity_as, dt_s)
+
+    def terminal_voltage_v(self, soc: ArrayLike, p_batt_w: ArrayLike) -> FloatArray:
+        """Terminal voltage at this SOC under ``p_batt_w`` (the open-circuit voltage at 0 W)."""
+        return terminal_voltage_v(self.voc_v(soc), self.r_ohm(soc, p_batt_w), p_batt_w)
 
     def power_from_dsoc_w(self, soc: ArrayLike, dsoc: ArrayLike, dt_s: float) -> FloatArray:
         """Eq. (12) with this pack's tables (R chosen by the sign of dSOC)."""

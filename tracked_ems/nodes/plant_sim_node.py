@@ -119,9 +119,9 @@ class PlantSimNode(GraphNode):
             self.publish(self.profile_pub, convert.uniform_speed_profile_msg(plan, self.p.dt_s, t, self.p.frame_id))
         yaw_rate = rec.yaw_rate_radps if rec else 0.0
         self.publish(self.odom_pub, convert.odom_msg(t, x, y, yaw, d.v_mps, yaw_rate, self.p.frame_id, "base_link"))
-        bat = self.powertrain.battery
-        self.publish(self.battery_pub, convert.battery_msg(t, self.state.soc, float(bat.voc_v(self.state.soc)),
-                                                           rec.p_batt_w if rec else 0.0, bat.params.capacity_ah))
+        bat, p_batt = self.powertrain.battery, rec.p_batt_w if rec else 0.0
+        voltage = float(bat.terminal_voltage_v(self.state.soc, p_batt))  # under the last step's load
+        self.publish(self.battery_pub, convert.battery_msg(t, self.state.soc, voltage, p_batt, bat.params.capacity_ah))
         genset = convert.GensetSample(t, self.state.engine_speed_rpm, rec.engine_torque_nm if rec else 0.0,
                                       rec.generator_torque_nm if rec else 0.0, rec.fuel_rate_gps if rec else 0.0,
                                       rec.p_gen_w if rec else 0.0)
