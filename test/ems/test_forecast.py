@@ -44,3 +44,9 @@ def test_preview_uses_the_grade_ahead():
     assert got[-1] == pytest.approx(climb)  # 25-30 m: on the climb
     with pytest.raises(ValueError, match="increasing"):
         RoadPreview(np.array([0.0, 0.0]), np.zeros(2), np.zeros(2))
+
+
+def test_step_distance_is_the_trapezoid_of_the_end_speeds() -> None:
+    from tracked_ems.ems.forecast import step_distance_m
+
+    assert step_distance_m(2.0, 4.0, 1.5) == 4.5  # (2 + 4) / 2 * 1.5

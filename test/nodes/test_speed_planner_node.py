@@ -9,34 +9,6 @@ import pytest
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
 
 from tracked_ems.nodes import convert  # noqa: E402
-from tracked_ems.nodes.speed_planner_node import (  # noqa: E402
-    braking_speeds_mps,
-    delayed,
-    stitched_acceleration_mps2,
-)
-from tracked_ems.planning.speed_planner import SpeedProfile  # noqa: E402
-
-
-def profile(v: list[float], t: list[float]) -> SpeedProfile:
-    n = len(v)
-    return SpeedProfile(np.arange(n, dtype=float), np.array(v), np.zeros(n), np.array(t), np.zeros(n), np.array(v), 1,
-                        True, True, False, "")
-
-
-def test_stitched_acceleration_is_the_central_difference_of_the_last_plan():
-    p = profile([2.0, 3.0, 5.0], [0.0, 1.0, 2.0])
-    assert stitched_acceleration_mps2(p, 1.0, 1.0) == pytest.approx((5.0 - 2.0) / 2.0)
-    assert stitched_acceleration_mps2(p, 0.5, 1.0) == pytest.approx((4.0 - 2.0) / 1.5)
-
-
-def test_delayed_profile_stands_first():
-    d = delayed(profile([0.0, 1.0, 2.0], [0.0, 1.0, 2.0]), 3.0)
-    assert d.t_s.tolist() == [0.0, 3.0, 4.0, 5.0] and d.v_mps.tolist() == [0.0, 0.0, 1.0, 2.0]
-    assert d.s_m.tolist() == [0.0, 0.0, 1.0, 2.0]
-
-
-def test_braking_speeds_reach_standstill():
-    assert braking_speeds_mps(3.0, 1.5, 1.0).tolist() == [3.0, 1.5, 0.0, 0.0]
 
 
 @pytest.fixture(scope="module")

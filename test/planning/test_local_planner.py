@@ -7,9 +7,16 @@ import pytest
 from planning_checks import PATHS_DIR, assert_within_limits, load_xy, violations
 
 from tracked_ems.planning.curvature import PathGeometry, path_geometry
-from tracked_ems.planning.local_planner import LocalPlanner, stops_from_dwell
+from tracked_ems.planning.local_planner import (
+    LocalPlanner,
+    braking_speeds_mps,
+    delayed,
+    stitched_acceleration_mps2,
+    stops_from_dwell,
+)
 from tracked_ems.planning.params import PlannerParams
 from tracked_ems.planning.resample import state_at_time
+from tracked_ems.planning.speed_planner import SpeedProfile
 
 P = PlannerParams()
 
@@ -105,3 +112,25 @@ def test_successive_plans_of_a_vehicle_following_them_agree() -> None:
         s, v, a = state_at_time(prof, 0.1) if prof.n_points > 1 else (s, 0.0, 0.0)
     assert worst < 0.3  # m/s, over the next 50 m, between plans 0.1 s apart
     assert s > 1200.0  # it stopped at 1000 m and drove on
+
+
+def simple_profile(v: list[float], t: list[float]) -> SpeedProfile:
+    n = len(v)
+    return SpeedProfile(np.arange(n, dtype=float), np.array(v), np.zeros(n), np.array(t), np.zeros(n), np.array(v), 1,
+                        True, True, False, "")
+
+
+def test_stitched_acceleration_is_the_central_difference_of_the_last_plan():
+    p = simple_profile([2.0, 3.0, 5.0], [0.0, 1.0, 2.0])
+    assert stitched_acceleration_mps2(p, 1.0, 1.0) == pytest.approx((5.0 - 2.0) / 2.0)
+    assert stitched_acceleration_mps2(p, 0.5, 1.0) == pytest.approx((4.0 - 2.0) / 1.5)
+
+
+def test_delayed_profile_stands_first():
+    d = delayed(simple_profile([0.0, 1.0, 2.0], [0.0, 1.0, 2.0]), 3.0)
+    assert d.t_s.tolist() == [0.0, 3.0, 4.0, 5.0] and d.v_mps.tolist() == [0.0, 0.0, 1.0, 2.0]
+    assert d.s_m.tolist() == [0.0, 0.0, 1.0, 2.0]
+
+
+def test_braking_speeds_reach_standstill():
+    assert braking_speeds_mps(3.0, 1.5, 1.0).tolist() == [3.0, 1.5, 0.0, 0.0]

@@ -30,6 +30,11 @@ class RoadEstimate:
     curvature_1pm: float = 0.0
 
 
+def step_distance_m(v_start_mps: float, v_end_mps: float, dt_s: float) -> float:
+    """Distance over one step at constant acceleration (trapezoid of the end speeds)."""
+    return 0.5 * (v_start_mps + v_end_mps) * dt_s
+
+
 def estimate_road(p_req_w: float, v_start_mps: float, v_end_mps: float, dt_s: float, yaw_rate_radps: float,
                   params: VehicleParams, previous: RoadEstimate) -> RoadEstimate:
     """Invert eq. (13) over the last step for f + sin(theta); keep ``previous`` where it is not observable

@@ -25,7 +25,7 @@ from sensor_msgs.msg import BatteryState
 
 from tracked_ems.config import load_params
 from tracked_ems.ems.dp import DpGrid, load_dp_grid
-from tracked_ems.ems.forecast import RoadEstimate, demand_forecast_w, estimate_road
+from tracked_ems.ems.forecast import RoadEstimate, demand_forecast_w, estimate_road, step_distance_m
 from tracked_ems.ems.mpc import Mpc, MpcParams, load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
@@ -213,7 +213,7 @@ class EmsNode(GraphNode):
             # the bus power of the step that just ended (= demand + friction braking) gives the road
             self.road = estimate_road(p_bus, self.previous[1], v_now, self.dt, self.odom.yaw_rate_radps, vehicle,
                                       self.road)
-        travelled = 0.5 * (self.previous[1] + v_now) * self.dt if last_step and self.previous else 0.0
+        travelled = step_distance_m(self.previous[1], v_now, self.dt) if last_step and self.previous else 0.0
         self.previous = (t_s, v_now)
         plan, preview = None, None
         timeout_s = self.dt * self.sup_params.forecast_timeout_periods

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import replace
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -25,36 +24,15 @@ from tracked_ems.nodes import common, convert
 from tracked_ems.nodes.common import GraphNode, run_node
 from tracked_ems.nodes.parameters import PLANNER_SPECS, DataclassParameters
 from tracked_ems.planning.curvature import PathGeometry
-from tracked_ems.planning.local_planner import LocalPlanner
+from tracked_ems.planning.local_planner import (
+    LocalPlanner,
+    braking_speeds_mps,
+    delayed,
+    stitched_acceleration_mps2,
+)
 from tracked_ems.planning.params import PlannerParams, load_planner_params
-from tracked_ems.planning.resample import speed_at_times
 from tracked_ems.planning.speed_planner import SpeedProfile
 from tracked_ems_msgs.msg import SpeedProfile as SpeedProfileMsg
-
-
-def delayed(profile: SpeedProfile, wait_s: float) -> SpeedProfile:
-    """The same profile starting ``wait_s`` later: the vehicle stands at its first point until then."""
-    def first_then(first: float, values: np.ndarray) -> np.ndarray:
-        return np.concatenate(([first], values))
-
-    return replace(profile, s_m=first_then(profile.s_m[0], profile.s_m), v_mps=first_then(0.0, profile.v_mps),
-                   a_mps2=first_then(0.0, profile.a_mps2), t_s=first_then(0.0, profile.t_s + wait_s),
-                   curvature_1pm=first_then(profile.curvature_1pm[0], profile.curvature_1pm),
-                   v_limit_mps=first_then(profile.v_limit_mps[0], profile.v_limit_mps))
-
-
-def braking_speeds_mps(v_now_mps: float, d_max_mps2: float, dt_s: float) -> np.ndarray:
-    """Speeds every dt from now down to standstill at the planner's deceleration limit."""
-    n = int(np.ceil(v_now_mps / (d_max_mps2 * dt_s))) + 1
-    return np.asarray(np.maximum(v_now_mps - d_max_mps2 * dt_s * np.arange(n + 1), 0.0), dtype=np.float64)
-
-
-def stitched_acceleration_mps2(previous: SpeedProfile, elapsed_s: float, dt_s: float) -> float:
-    """The acceleration the previous plan meant for now: central difference of its speeds over +-dt
-    (sim.drive's convention: at elapsed = dt, (v(2 dt) - v(0)) / (2 dt))."""
-    t_lo, t_hi = max(elapsed_s - dt_s, 0.0), elapsed_s + dt_s
-    v_lo, v_hi = speed_at_times(previous, [t_lo, t_hi])
-    return float((v_hi - v_lo) / (t_hi - t_lo))
 
 
 class SpeedPlannerNode(GraphNode):

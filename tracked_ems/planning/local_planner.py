@@ -9,12 +9,14 @@ plan starts from the state the previous plan led to, successive plans join smoot
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tracked_ems.planning.curvature import PathGeometry
 from tracked_ems.planning.params import PlannerParams
+from tracked_ems.planning.resample import speed_at_times
 from tracked_ems.planning.speed_planner import SpeedProfile, plan_speed, speed_limit_mps
 
 FloatArray = NDArray[np.float64]
@@ -160,3 +162,28 @@ def _standing_profile(s_m: float, v_mps: float, curvature_1pm: float) -> SpeedPr
                         curvature_1pm=np.array([curvature_1pm]), v_limit_mps=np.array([v_mps]), iterations=0,
                         converged=True, initial_speed_feasible=v_mps == 0.0, ends_at_stop=True,
                         message="" if v_mps == 0.0 else "at a stop while still moving")
+
+
+def delayed(profile: SpeedProfile, wait_s: float) -> SpeedProfile:
+    """The same profile starting ``wait_s`` later: the vehicle stands at its first point until then."""
+    def first_then(first: float, values: np.ndarray) -> np.ndarray:
+        return np.concatenate(([first], values))
+
+    return replace(profile, s_m=first_then(profile.s_m[0], profile.s_m), v_mps=first_then(0.0, profile.v_mps),
+                   a_mps2=first_then(0.0, profile.a_mps2), t_s=first_then(0.0, profile.t_s + wait_s),
+                   curvature_1pm=first_then(profile.curvature_1pm[0], profile.curvature_1pm),
+                   v_limit_mps=first_then(profile.v_limit_mps[0], profile.v_limit_mps))
+
+
+def braking_speeds_mps(v_now_mps: float, d_max_mps2: float, dt_s: float) -> np.ndarray:
+    """Speeds every dt from now down to standstill at the planner's deceleration limit."""
+    n = int(np.ceil(v_now_mps / (d_max_mps2 * dt_s))) + 1
+    return np.asarray(np.maximum(v_now_mps - d_max_mps2 * dt_s * np.arange(n + 1), 0.0), dtype=np.float64)
+
+
+def stitched_acceleration_mps2(previous: SpeedProfile, elapsed_s: float, dt_s: float) -> float:
+    """The acceleration the previous plan meant for now: central difference of its speeds over +-dt
+    (sim.drive's convention: at elapsed = dt, (v(2 dt) - v(0)) / (2 dt))."""
+    t_lo, t_hi = max(elapsed_s - dt_s, 0.0), elapsed_s + dt_s
+    v_lo, v_hi = speed_at_times(previous, [t_lo, t_hi])
+    return float((v_hi - v_lo) / (t_hi - t_lo))
