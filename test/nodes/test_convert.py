@@ -12,9 +12,11 @@ from hypothesis import strategies as st
 
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
 
+from tracked_ems.ems.forecast import road_preview  # noqa: E402
 from tracked_ems.ems.strategy import Decision, Mode  # noqa: E402
 from tracked_ems.model.genset import GensetSetpoint  # noqa: E402
 from tracked_ems.nodes import convert  # noqa: E402
+from tracked_ems.planning.resample import planned_speeds_mps  # noqa: E402
 from tracked_ems.planning.speed_planner import SpeedProfile  # noqa: E402
 
 
@@ -90,32 +92,6 @@ def test_path_attributes_reject_bad_values_and_layouts():
         convert.path_attributes_from_msg(short)
 
 
-def test_geometry_from_attributes_is_taken_as_sent():
-    path = convert.PathSample(0.0, "map", np.array([0.0, 1.0, 2.0]), np.array([0.0, 0.0, 0.0]), 0.0)
-    attrs = convert.PathAttributes(0.0, s_m=np.array([100.0, 101.0, 102.5]), curvature_1pm=np.array([0.0, 0.1, 0.2]))
-    g = convert.path_geometry_from(path, attrs, noise_m=0.05, min_segment_m=0.01)
-    assert g.s_m.tolist() == [100.0, 101.0, 102.5] and g.curvature_1pm.tolist() == [0.0, 0.1, 0.2]
-    assert g.length_m == 2.5 and not g.closed
-    smoothed = convert.path_geometry_from(path, None, noise_m=0.0, min_segment_m=0.01)
-    assert smoothed.s_m == pytest.approx([0.0, 1.0, 2.0]) and smoothed.curvature_1pm == pytest.approx(0.0, abs=1e-9)
-
-
-def test_arc_length_on_path_by_hand():
-    px, py, ps = np.array([0.0, 10.0, 10.0]), np.array([0.0, 0.0, 10.0]), np.array([0.0, 10.0, 20.0])
-    assert convert.arc_length_on_path_m(4.0, 0.3, px, py, ps) == pytest.approx(4.0)
-    assert convert.arc_length_on_path_m(10.2, 6.0, px, py, ps) == pytest.approx(16.0)
-    assert convert.arc_length_on_path_m(10.0, 13.0, px, py, ps) == pytest.approx(23.0)  # past the end: extended
-    assert convert.arc_length_on_path_m(-3.0, 0.0, px, py, ps) == pytest.approx(0.0)  # before the start: clamped
-
-
-def test_arc_length_search_near_the_last_position_on_a_path_that_comes_back():
-    # out along y = 0 and back along y = 0.5: the nearest point overall would be on the way back
-    px, py = np.array([0.0, 100.0, 100.0, 0.0]), np.array([0.0, 0.0, 0.5, 0.5])
-    ps = np.array([0.0, 100.0, 100.5, 200.5])
-    assert convert.arc_length_on_path_m(30.0, 0.4, px, py, ps) == pytest.approx(170.5)
-    assert convert.arc_length_on_path_m(30.0, 0.4, px, py, ps, near_s_m=28.0) == pytest.approx(30.0)
-
-
 # ------------------------------------------------------------------ vehicle state
 def test_odometry_round_trip():
     sample = convert.odom_from_msg(convert.odom_msg(4.0, 1.5, -2.0, 0.3, 5.5, 0.02, "map", "base_link"))
@@ -178,22 +154,23 @@ def test_a_plan_that_cannot_brake_in_time_still_ends_standing():
     profile = core_profile([5.0, 4.0, 3.0], [0.0, 1.0, 2.0], ends_at_stop=True)
     sample = convert.speed_profile_from_msg(convert.speed_profile_msg(profile, 0.0, "map", 0.0, 0.0))
     assert sample.profile.ends_at_stop
-    assert convert.plan_speeds_mps(sample, 0.0, 1.0, 4).tolist() == [4.0, 0.0, 0.0, 0.0]
+    assert planned_speeds_mps(sample.profile, 0.0 - sample.t_s, 1.0, 4).tolist() == [4.0, 0.0, 0.0, 0.0]
 
 
 def test_standing_profile_is_sent_as_two_points():
     one = SpeedProfile(np.array([3.0]), np.array([0.0]), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), 0, True,
                        True, True, "")
     sample = convert.speed_profile_from_msg(convert.speed_profile_msg(one, 1.0, "map", 0.0, 0.0))
-    assert sample.profile.n_points == 2 and convert.plan_speeds_mps(sample, 1.0, 1.0, 3).tolist() == [0.0] * 3
+    assert sample.profile.n_points == 2
+    assert planned_speeds_mps(sample.profile, 1.0 - sample.t_s, 1.0, 3).tolist() == [0.0] * 3
 
 
 def test_plan_speeds_by_hand_and_shifted():
     sample = convert.speed_profile_from_msg(convert.uniform_speed_profile_msg([0.0, 1.0, 2.0, 2.0], 1.0, 10.0, "map"))
     assert sample.dt_s == 1.0
-    assert convert.plan_speeds_mps(sample, 10.0, 1.0, 4).tolist() == [1.0, 2.0, 2.0, 2.0]
-    assert convert.plan_speeds_mps(sample, 10.5, 1.0, 2).tolist() == [1.5, 2.0]
-    assert convert.plan_speeds_mps(sample, 10.0, 0.5, 2).tolist() == [0.5, 1.0]
+    assert planned_speeds_mps(sample.profile, 10.0 - sample.t_s, 1.0, 4).tolist() == [1.0, 2.0, 2.0, 2.0]
+    assert planned_speeds_mps(sample.profile, 10.5 - sample.t_s, 1.0, 2).tolist() == [1.5, 2.0]
+    assert planned_speeds_mps(sample.profile, 10.0 - sample.t_s, 0.5, 2).tolist() == [0.5, 1.0]
 
 
 @pytest.mark.parametrize("field", ["v_mps", "t_s", "s_m"])
@@ -218,13 +195,13 @@ def test_road_preview_from_the_profile_and_the_one_before():
         core_profile([4.0, 4.0, 4.0], [0.0, 1.0, 2.0]), 0.0, "map", 0.0, 0.0, grade_rad=[0.1, 0.2, 0.3]))
     now = convert.speed_profile_from_msg(convert.speed_profile_msg(
         core_profile([4.0, 4.0], [0.0, 1.0]), 1.0, "map", 0.0, 0.0, grade_rad=[0.25, 0.3]))
-    preview = convert.road_preview(now, before, travelled_m=4.0)
+    preview = road_preview(now.road, before.road, travelled_m=4.0)
     assert preview is not None
     assert preview.s_m.tolist() == [-4.0, 0.0, 4.0]  # the old profile's start, 4 m behind
     grade, _ = preview.at([-2.0, 2.0])
     assert grade.tolist() == pytest.approx([0.175, 0.275])
     standing = convert.speed_profile_from_msg(convert.uniform_speed_profile_msg([0.0, 0.0], 1.0, 0.0, "map"))
-    assert convert.road_preview(standing) is None
+    assert road_preview(standing.road) is None
 
 
 # ------------------------------------------------------------------ forecast, setpoint, decision
@@ -290,5 +267,5 @@ def test_uniform_profile_round_trip_property(v: list[float], dt: float):
     sample = convert.speed_profile_from_msg(convert.uniform_speed_profile_msg(v, dt, 0.0, "map"))
     n = len(v)
     expected = np.array(v + [v[-1]])[1:] if n > 1 else np.array(v)
-    got = convert.plan_speeds_mps(sample, 0.0, dt, max(n - 1, 1))
+    got = planned_speeds_mps(sample.profile, 0.0 - sample.t_s, dt, max(n - 1, 1))
     assert got == pytest.approx(expected[: max(n - 1, 1)], abs=1e-9)

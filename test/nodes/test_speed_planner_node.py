@@ -9,6 +9,7 @@ import pytest
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
 
 from tracked_ems.nodes import convert  # noqa: E402
+from tracked_ems.planning.resample import planned_speeds_mps  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +51,8 @@ def test_node_plans_equal_the_drivers_own(planner_node) -> None:  # type: ignore
         sample = convert.speed_profile_from_msg(sent[-1])
         assert sample.t_s == state.t_s
         own = driver.plan_speeds_mps(state)
-        worst = max(worst, float(np.max(np.abs(convert.plan_speeds_mps(sample, state.t_s, 1.0, 20) - own))))
+        got = planned_speeds_mps(sample.profile, state.t_s - sample.t_s, 1.0, 20)
+        worst = max(worst, float(np.max(np.abs(got - own))))
         dwelt += state.dwell_left_s > 0.0
         state = driver.step(state, own)
     assert dwelt >= 10, "the run should include the first stop's dwell"

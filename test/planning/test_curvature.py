@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from planning_checks import load_xy, real_paths
 
-from tracked_ems.planning.curvature import path_geometry
+from tracked_ems.planning.curvature import arc_length_on_path_m, local_path_geometry, path_geometry
 
 
 def circle(radius: float, spacing: float, noise: float = 0.0, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -111,3 +111,30 @@ def test_real_tracks_are_closed_loops_with_plausible_curvature(path: object) -> 
     total = np.trapezoid(np.append(g.curvature_1pm, g.curvature_1pm[0]), closed_s)
     turns = 0 if "suzuka" in str(path) else 1
     assert abs(total) == pytest.approx(2 * np.pi * turns, abs=0.1)
+
+
+def test_geometry_from_attributes_is_taken_as_sent():
+    x, y = np.array([0.0, 1.0, 2.0]), np.zeros(3)
+    g = local_path_geometry(x, y, 0.05, 0.01, s_m=[100.0, 101.0, 102.5], curvature_1pm=[0.0, 0.1, 0.2])
+    assert g.s_m.tolist() == [100.0, 101.0, 102.5] and g.curvature_1pm.tolist() == [0.0, 0.1, 0.2]
+    assert g.length_m == 2.5 and not g.closed
+    smoothed = local_path_geometry(x, y, 0.0, 0.01)
+    assert smoothed.s_m == pytest.approx([0.0, 1.0, 2.0]) and smoothed.curvature_1pm == pytest.approx(0.0, abs=1e-9)
+    with pytest.raises(ValueError, match="3 points but 2 arc lengths"):
+        local_path_geometry(x, y, 0.05, 0.01, s_m=[0.0, 1.0], curvature_1pm=[0.0, 0.0])
+
+
+def test_arc_length_on_path_by_hand():
+    px, py, ps = np.array([0.0, 10.0, 10.0]), np.array([0.0, 0.0, 10.0]), np.array([0.0, 10.0, 20.0])
+    assert arc_length_on_path_m(4.0, 0.3, px, py, ps) == pytest.approx(4.0)
+    assert arc_length_on_path_m(10.2, 6.0, px, py, ps) == pytest.approx(16.0)
+    assert arc_length_on_path_m(10.0, 13.0, px, py, ps) == pytest.approx(23.0)  # past the end: extended
+    assert arc_length_on_path_m(-3.0, 0.0, px, py, ps) == pytest.approx(0.0)  # before the start: clamped
+
+
+def test_arc_length_search_near_the_last_position_on_a_path_that_comes_back():
+    # out along y = 0 and back along y = 0.5: the nearest point overall would be on the way back
+    px, py = np.array([0.0, 100.0, 100.0, 0.0]), np.array([0.0, 0.0, 0.5, 0.5])
+    ps = np.array([0.0, 100.0, 100.5, 200.5])
+    assert arc_length_on_path_m(30.0, 0.4, px, py, ps) == pytest.approx(170.5)
+    assert arc_length_on_path_m(30.0, 0.4, px, py, ps, near_s_m=28.0) == pytest.approx(30.0)

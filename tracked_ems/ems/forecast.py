@@ -73,6 +73,25 @@ class RoadPreview:
         return np.interp(s, self.s_m, self.grade_rad), np.interp(s, self.s_m, self.curvature_1pm)
 
 
+Road = tuple[FloatArray, FloatArray, FloatArray]  # (s_m, grade_rad, curvature_1pm) along a plan
+
+
+def road_preview(ahead: Road, behind: Road | None = None, travelled_m: float = 0.0) -> RoadPreview | None:
+    """The road ahead by arc length from the vehicle (s = 0), from the current plan's points;
+    ``behind`` (the points of a plan made ``travelled_m`` back) adds the road just behind, where
+    the demand forecast looks up the grade of the step just driven. None when the plan stands still."""
+    parts = [ahead]
+    if behind is not None:
+        s_back = behind[0] - travelled_m
+        back = s_back < 0.0
+        parts.insert(0, (s_back[back], behind[1][back], behind[2][back]))
+    s, grade, kappa = (np.concatenate([part[i] for part in parts]) for i in range(3))
+    keep = np.concatenate(([True], np.diff(s) > 0.0))
+    if int(keep.sum()) < 2 or np.any(np.diff(s) < 0.0):
+        return None
+    return RoadPreview(s[keep], grade[keep], kappa[keep])
+
+
 def demand_forecast_w(v_now_mps: float, v_forecast_mps: ArrayLike, dt_s: float, road: RoadEstimate,
                       params: VehicleParams, preview: RoadPreview | None = None, s_now_m: float = 0.0,
                       ) -> FloatArray:

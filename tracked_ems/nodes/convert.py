@@ -39,11 +39,9 @@ from numpy.typing import ArrayLike, NDArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2, PointField
 
-from tracked_ems.ems.forecast import RoadPreview
+from tracked_ems.ems.forecast import Road
 from tracked_ems.ems.strategy import Decision, Mode
 from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
-from tracked_ems.planning.curvature import PathGeometry, path_geometry
-from tracked_ems.planning.resample import speed_at_times
 from tracked_ems.planning.speed_planner import SpeedProfile as CoreProfile
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
@@ -207,20 +205,6 @@ def path_attributes_from_msg(msg: Any) -> PathAttributes:
     return PathAttributes(stamp_to_s(msg.header.stamp), **values)
 
 
-def path_geometry_from(path: PathSample, attributes: PathAttributes | None, noise_m: float,
-                       min_segment_m: float) -> PathGeometry:
-    """The planner's geometry of a local path: from its arc length and curvature when the stack sent
-    them (exactly the path it planned on), else smoothed from the poses (planning.curvature)."""
-    a = attributes
-    if a is not None and a.s_m is not None and a.curvature_1pm is not None and a.s_m.size == path.x_m.size:
-        heading = np.arctan2(np.diff(path.y_m), np.diff(path.x_m))
-        n = path.x_m.size
-        return PathGeometry(s_m=a.s_m, x_m=path.x_m, y_m=path.y_m, heading_rad=np.append(heading, heading[-1]),
-                            curvature_1pm=a.curvature_1pm, input_index=np.arange(n), n_input_points=n, closed=False,
-                            length_m=float(a.s_m[-1] - a.s_m[0]))
-    return path_geometry(path.x_m, path.y_m, closed=False, noise_m=noise_m, min_segment_m=min_segment_m)
-
-
 # ------------------------------------------------------------------ odometry
 @dataclass(frozen=True)
 class OdomSample:
@@ -332,6 +316,11 @@ class ProfileSample:
     dt_s: float
     grade_rad: FloatArray  # map grade at the points (0 where unknown)
 
+    @property
+    def road(self) -> Road:
+        """(s, grade, curvature) at the profile's points, by arc length from the vehicle."""
+        return self.profile.s_m, self.grade_rad, self.profile.curvature_1pm
+
 
 def speed_profile_msg(profile: CoreProfile, t_s: float, frame_id: str, s_offset_m: float, solve_time_s: float,
                       grade_rad: ArrayLike | None = None) -> SpeedProfile:
@@ -393,29 +382,6 @@ def speed_profile_from_msg(msg: Any) -> ProfileSample:
         grade = np.zeros(s.size)
     return ProfileSample(stamp_to_s(msg.header.stamp), profile, _finite(msg.s_offset_m, "speed_profile.s_offset_m"),
                          dt, grade)
-
-
-def road_preview(current: ProfileSample, previous: ProfileSample | None = None,
-                 travelled_m: float = 0.0) -> RoadPreview | None:
-    """The road ahead from the profile's grade and curvature by arc length from the vehicle (s = 0);
-    ``previous`` (a profile made ``travelled_m`` back) adds the road just behind, where the demand
-    forecast looks up the grade of the step just driven. None when the profile stands still."""
-    parts = [(current.profile.s_m, current.grade_rad, current.profile.curvature_1pm)]
-    if previous is not None:
-        behind = previous.profile.s_m - travelled_m < 0.0
-        parts.insert(0, (previous.profile.s_m[behind] - travelled_m, previous.grade_rad[behind],
-                         previous.profile.curvature_1pm[behind]))
-    s, grade, kappa = (np.concatenate([part[i] for part in parts]) for i in range(3))
-    keep = np.concatenate(([True], np.diff(s) > 0.0))
-    if int(keep.sum()) < 2 or np.any(np.diff(s) < 0.0):
-        return None
-    return RoadPreview(s[keep], grade[keep], kappa[keep])
-
-
-def plan_speeds_mps(sample: ProfileSample, t_s: float, dt_s: float, n_steps: int) -> FloatArray:
-    """The profile's planned speeds at t + dt ... t + n dt (t may be after the profile's stamp)."""
-    times = t_s - sample.t_s + dt_s * np.arange(1, n_steps + 1, dtype=np.float64)
-    return speed_at_times(sample.profile, np.maximum(times, 0.0))
 
 
 # ------------------------------------------------------------------ velocity forecast
@@ -527,31 +493,3 @@ def diagnostic_status(name: str, hardware_id: str, level: bytes, message: str,
     status.name, status.hardware_id, status.message = name, hardware_id, message
     status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
     return status
-
-
-# ------------------------------------------------------------------ pose on a path
-def arc_length_on_path_m(x_m: float, y_m: float, path_x_m: ArrayLike, path_y_m: ArrayLike, path_s_m: ArrayLike,
-                         near_s_m: float | None = None, search_m: tuple[float, float] = (20.0, 100.0)) -> float:
-    """Cartesian position -> arc length on a polyline path (its nearest point; Frenet s); beyond the
-    last point the last segment is extended, so a position past the end gives s > path_s_m[-1].
-
-    With ``near_s_m`` only segments within ``search_m`` (behind, ahead) of it are searched, so a
-    path that comes back near itself cannot make the vehicle jump; the whole path otherwise.
-    """
-    px, py, ps = (np.asarray(a, dtype=np.float64) for a in (path_x_m, path_y_m, path_s_m))
-    if px.size < 2:
-        raise ValueError("arc_length_on_path_m: the path needs at least 2 points")
-    x0, y0, s0 = px[:-1], py[:-1], ps[:-1]
-    dx, dy, ds = np.diff(px), np.diff(py), np.diff(ps)
-    length_sq = np.maximum(dx * dx + dy * dy, 1e-300)
-    u_max = np.ones(dx.size)
-    u_max[-1] = np.inf  # past the last point: s beyond the end (the caller can tell it overshot)
-    u = np.clip(((x_m - x0) * dx + (y_m - y0) * dy) / length_sq, 0.0, u_max)
-    dist_sq = (x0 + u * dx - x_m) ** 2 + (y0 + u * dy - y_m) ** 2
-    s_candidate = s0 + u * ds
-    if near_s_m is not None:
-        behind, ahead = search_m
-        outside = (s_candidate < near_s_m - behind) | (s_candidate > near_s_m + ahead)
-        if not outside.all():
-            dist_sq = np.where(outside, np.inf, dist_sq)
-    return float(s_candidate[int(np.argmin(dist_sq))])

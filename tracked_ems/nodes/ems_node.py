@@ -25,7 +25,13 @@ from sensor_msgs.msg import BatteryState
 
 from tracked_ems.config import load_params
 from tracked_ems.ems.dp import DpGrid, load_dp_grid
-from tracked_ems.ems.forecast import RoadEstimate, demand_forecast_w, estimate_road, step_distance_m
+from tracked_ems.ems.forecast import (
+    RoadEstimate,
+    demand_forecast_w,
+    estimate_road,
+    road_preview,
+    step_distance_m,
+)
 from tracked_ems.ems.mpc import Mpc, MpcParams, load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
@@ -49,6 +55,7 @@ from tracked_ems.nodes.parameters import (
     NodeTiming,
     load_ems_timing,
 )
+from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
 WATCHDOG_PERIOD_S = 0.02
@@ -219,12 +226,12 @@ class EmsNode(GraphNode):
         timeout_s = self.dt * self.sup_params.forecast_timeout_periods
         pv = self.profile
         if pv is not None and abs(pv.t_s - t_s) <= timeout_s + TOL:
-            plan = convert.plan_speeds_mps(pv, t_s, self.dt, n)
+            plan = planned_speeds_mps(pv.profile, t_s - pv.t_s, self.dt, n)
         if pv is not None and abs(pv.t_s - t_s) <= TOL:  # the road ahead, by arc length from the vehicle
             before = self.used_profile
             if before is None or not last_step or abs(before.t_s + self.dt - t_s) > TOL:
                 before = None
-            preview = convert.road_preview(pv, before, travelled)
+            preview = road_preview(pv.road, None if before is None else before.road, travelled)
             self.used_profile = pv
         if directive.mode == Mode.MPC and self.forecast is not None:
             speeds = forecast_horizon_mps(self.forecast.v_mps, directive.forecast_age_steps, n, plan)

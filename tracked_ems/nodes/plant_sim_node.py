@@ -36,6 +36,7 @@ from tracked_ems.nodes import common, convert
 from tracked_ems.nodes.common import GraphNode, run_node
 from tracked_ems.nodes.graph_report import charge_value_of_config, run_summary, write_run
 from tracked_ems.nodes.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
+from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.prediction.params import load_predictor_params
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.drive import LocalPath, PathDriver, TraceDriver
@@ -207,7 +208,8 @@ class PlantSimNode(GraphNode):
             self.setpoint, self.mode = sample.setpoint, sample.mode
             self.response_s.append(arrived - self.sent_at)
         if self.follow and self.profile_now is not None:
-            plan = convert.plan_speeds_mps(self.profile_now, self.t_s, p.dt_s, self.horizon)
+            pv = self.profile_now
+            plan = planned_speeds_mps(pv.profile, self.t_s - pv.t_s, p.dt_s, self.horizon)
         else:
             plan = self.driver.plan_speeds_mps(self.drive)
             self.count("own_plan_steps")

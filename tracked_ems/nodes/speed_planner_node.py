@@ -23,7 +23,7 @@ from sensor_msgs.msg import PointCloud2
 from tracked_ems.nodes import common, convert
 from tracked_ems.nodes.common import GraphNode, run_node
 from tracked_ems.nodes.parameters import PLANNER_SPECS, DataclassParameters
-from tracked_ems.planning.curvature import PathGeometry
+from tracked_ems.planning.curvature import PathGeometry, arc_length_on_path_m, local_path_geometry
 from tracked_ems.planning.local_planner import (
     LocalPlanner,
     braking_speeds_mps,
@@ -78,7 +78,9 @@ class SpeedPlannerNode(GraphNode):
         if self.planner is None or self.geometry is None:
             assert self.path is not None
             a, p = self._attributes(), self.params
-            self.geometry = convert.path_geometry_from(self.path, a, p.path_noise_m, p.min_segment_m)
+            s_m, kappa = (None, None) if a is None else (a.s_m, a.curvature_1pm)
+            self.geometry = local_path_geometry(self.path.x_m, self.path.y_m, p.path_noise_m, p.min_segment_m, s_m,
+                                                kappa)
             v_max = None if a is None or a.v_max_mps is None else self.geometry.per_point(a.v_max_mps, "v_max_mps")
             self.planner = LocalPlanner(self.geometry, p, v_max_mps=v_max)
         return self.geometry, self.planner
@@ -107,7 +109,7 @@ class SpeedPlannerNode(GraphNode):
             self.warn("frames", f"odometry frame {msg.header.frame_id!r} != path frame {self.path.frame_id!r}")
         started = time.perf_counter()
         g, planner = self._planner()
-        s_now = convert.arc_length_on_path_m(odom.x_m, odom.y_m, g.x_m, g.y_m, g.s_m, self.s_near)
+        s_now = arc_length_on_path_m(odom.x_m, odom.y_m, g.x_m, g.y_m, g.s_m, self.s_near)
         p = self.params
         if s_now > g.s_m[-1] + p.min_segment_m:  # past the stop at the end: brake to it (as sim.drive)
             out = convert.uniform_speed_profile_msg(braking_speeds_mps(odom.v_mps, p.d_max_mps2, p.dt_s), p.dt_s,

@@ -22,6 +22,7 @@ from nav_msgs.msg import Odometry
 from tracked_ems.nodes import common, convert
 from tracked_ems.nodes.common import GraphNode, run_node
 from tracked_ems.nodes.parameters import PREDICTOR_SPECS, TIMING_SPECS, DataclassParameters, NodeTiming
+from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PredictorParams, load_predictor_params
 from tracked_ems.prediction.registry import load_predictor
@@ -101,8 +102,8 @@ class VelocityPredictorNode(GraphNode):
         fresh = self.profile is not None and self.profile.t_s >= t_sample - convert.STAMP_TOLERANCE_S
         if not fresh and not force:
             return
-        plan = None if self.profile is None else convert.plan_speeds_mps(self.profile, t_sample, p.dt_s,
-                                                                           p.horizon_steps)
+        pv = self.profile
+        plan = None if pv is None else planned_speeds_mps(pv.profile, t_sample - pv.t_s, p.dt_s, p.horizon_steps)
         speeds = np.array([v for _, v in self.history])
         sample = convert.ForecastSample(t_sample, self.predictor.name, p.dt_s, float(speeds[-1]),
                                         np.zeros(0), np.zeros(0) if plan is None else plan)

@@ -157,3 +157,46 @@ def _spline_geometry(x: FloatArray, y: FloatArray, index: IntArray, n_input: int
         s_m=s, x_m=np.asarray(px, dtype=np.float64), y_m=np.asarray(py, dtype=np.float64),
         heading_rad=np.arctan2(dy, dx), curvature_1pm=np.asarray(curvature, dtype=np.float64),
         input_index=index, n_input_points=n_input, closed=closed, length_m=length)
+
+
+def local_path_geometry(x_m: ArrayLike, y_m: ArrayLike, noise_m: float, min_segment_m: float,
+                        s_m: ArrayLike | None = None, curvature_1pm: ArrayLike | None = None) -> PathGeometry:
+    """An open local path's geometry: the arc length and curvature the autonomy stack sent with
+    it when given (exactly the path it planned on), else smoothed from the points (path_geometry)."""
+    if s_m is None or curvature_1pm is None:
+        return path_geometry(x_m, y_m, closed=False, noise_m=noise_m, min_segment_m=min_segment_m)
+    x, y = _validated_xy(x_m, y_m)
+    s, kappa = np.asarray(s_m, dtype=np.float64), np.asarray(curvature_1pm, dtype=np.float64)
+    if s.shape != x.shape or kappa.shape != x.shape:
+        raise ValueError(f"local path: {x.size} points but {s.size} arc lengths and {kappa.size} curvatures")
+    heading = np.arctan2(np.diff(y), np.diff(x))
+    n = x.size
+    return PathGeometry(s_m=s, x_m=x, y_m=y, heading_rad=np.append(heading, heading[-1]), curvature_1pm=kappa,
+                        input_index=np.arange(n), n_input_points=n, closed=False, length_m=float(s[-1] - s[0]))
+
+
+def arc_length_on_path_m(x_m: float, y_m: float, path_x_m: ArrayLike, path_y_m: ArrayLike, path_s_m: ArrayLike,
+                         near_s_m: float | None = None, search_m: tuple[float, float] = (20.0, 100.0)) -> float:
+    """Cartesian position -> arc length on a polyline path (its nearest point; Frenet s); beyond the
+    last point the last segment is extended, so a position past the end gives s > path_s_m[-1].
+
+    With ``near_s_m`` only segments within ``search_m`` (behind, ahead) of it are searched, so a
+    path that comes back near itself cannot make the vehicle jump; the whole path otherwise.
+    """
+    px, py, ps = (np.asarray(a, dtype=np.float64) for a in (path_x_m, path_y_m, path_s_m))
+    if px.size < 2:
+        raise ValueError("arc_length_on_path_m: the path needs at least 2 points")
+    x0, y0, s0 = px[:-1], py[:-1], ps[:-1]
+    dx, dy, ds = np.diff(px), np.diff(py), np.diff(ps)
+    length_sq = np.maximum(dx * dx + dy * dy, 1e-300)
+    u_max = np.ones(dx.size)
+    u_max[-1] = np.inf  # past the last point: s beyond the end (the caller can tell it overshot)
+    u = np.clip(((x_m - x0) * dx + (y_m - y0) * dy) / length_sq, 0.0, u_max)
+    dist_sq = (x0 + u * dx - x_m) ** 2 + (y0 + u * dy - y_m) ** 2
+    s_candidate = s0 + u * ds
+    if near_s_m is not None:
+        behind, ahead = search_m
+        outside = (s_candidate < near_s_m - behind) | (s_candidate > near_s_m + ahead)
+        if not outside.all():
+            dist_sq = np.where(outside, np.inf, dist_sq)
+    return float(s_candidate[int(np.argmin(dist_sq))])

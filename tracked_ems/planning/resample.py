@@ -41,6 +41,13 @@ def speeds_at_times(profile: SpeedProfile, dt_s: float, n_steps: int, include_st
     return speed_at_times(profile, _sample_times(dt_s, n_steps, include_start))
 
 
+def planned_speeds_mps(profile: SpeedProfile, elapsed_s: float, dt_s: float, n_steps: int) -> FloatArray:
+    """A plan made ``elapsed_s`` ago: its speeds at now + dt ... now + n dt (times before its start
+    count as its start)."""
+    times = elapsed_s + dt_s * np.arange(1, n_steps + 1, dtype=np.float64)
+    return speed_at_times(profile, np.maximum(times, 0.0))
+
+
 def distance_at_times(profile: SpeedProfile, t_s: ArrayLike) -> FloatArray:
     """Arc length s(t) along the plan (constant acceleration within each segment)."""
     t = np.asarray(t_s, dtype=np.float64)
