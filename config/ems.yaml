@@ -13,6 +13,7 @@ ems:
       soc_points: 21         # local SOC grid over what the horizon can reach
       charge_value_g_per_soc: 0.0   # 0 = derive from the genset's best average efficiency
       soc_pull_g_per_soc2: 20000.0   # terminal: soft quadratic pull to soc_target (equilibrium offset ~ dlambda / 2 pull)
+      charge_value_gain_g_per_soc2_s: 0.0   # terminal: lambda += gain (soc_target - SOC) dt each decision
       w_fuel: 1.0            # eq4: omega_1
       w_soc_per_s: 2000.0    # eq4: omega_2 per second
       report_plan: true      # roll the optimum out over the horizon for /ems/decision (offline loop: off)

@@ -6,7 +6,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tracked_ems.ems.dp import DpGrid
-from tracked_ems.ems.mpc import Mpc, MpcParams, charge_value_g_per_soc, local_soc_grid
+from tracked_ems.ems.mpc import Mpc, MpcParams, adapted_charge_value, charge_value_g_per_soc, local_soc_grid
 from tracked_ems.ems.strategy import EmsInputs, Mode
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.sim.plant import Plant
@@ -28,6 +28,23 @@ def test_local_grid_stays_in_the_window():
     grid = local_soc_grid(0.601, 0.01, 21, 0.6, 0.8)
     assert grid[0] == pytest.approx(0.6) and grid[-1] == pytest.approx(0.62)
     assert local_soc_grid(0.7, 0.01, 21, 0.6, 0.8)[10] == pytest.approx(0.7)
+
+
+def test_adapted_charge_value_by_hand():
+    # below target charge is worth more: 8000 + 100 * (0.70 - 0.68) * 1 = 8002 g per unit SOC
+    assert adapted_charge_value(8000.0, 8000.0, 0.68, 0.70, 100.0, 1.0) == pytest.approx(8002.0)
+    assert adapted_charge_value(8000.0, 8000.0, 0.75, 0.70, 100.0, 2.0) == pytest.approx(7990.0)
+    assert adapted_charge_value(11999.0, 8000.0, 0.60, 0.70, 1e4, 1.0) == 12000.0  # kept within 1.5x the start
+    assert adapted_charge_value(4001.0, 8000.0, 0.80, 0.70, 1e4, 1.0) == 4000.0  # and 0.5x
+
+
+def test_charge_value_follows_the_soc_only_when_adaptive():
+    adaptive = Mpc(PT, MpcParams(charge_value_gain_g_per_soc2_s=100.0), DpGrid(12, 41))
+    for k in range(3):
+        adaptive.decide(EmsInputs(float(k), 0.65, 2000.0, np.full(5, 2e4)), 1.0)
+        MPC.decide(EmsInputs(float(k), 0.65, 2000.0, np.full(5, 2e4)), 1.0)
+    assert adaptive.charge_value_now == pytest.approx(adaptive.charge_value + 3 * 100.0 * (LIM.soc_target - 0.65))
+    assert MPC.charge_value_now == MPC.charge_value
 
 
 @pytest.mark.parametrize("forecast", [np.array([]), np.array([1e4, 2e4]), np.array([1e4, np.nan, 1e4, 1e4, 1e4])])

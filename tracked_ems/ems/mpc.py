@@ -7,7 +7,9 @@ current SOC, apply the first control. Costs:
 - ``terminal`` (default): fuel + a terminal value of stored charge,
   V_H(SOC) = lambda (SOC_target - SOC) + pull (SOC - SOC_target)^2, with lambda the fuel
   value of one unit of SOC (``charge_value_g_per_soc``) so the MPC stays charge-sustaining
-  without seeing the end of the drive;
+  without seeing the end of the drive. lambda starts there and follows the drive by integral
+  SOC feedback (``charge_value_gain_g_per_soc2_s``, as adaptive ECMS does), so a weak pull
+  is enough and the SOC may swing where the drive makes that pay;
 - ``eq4``: the paper's eq. (4), w_fuel fuel + w_soc (SOC - SOC_target)^2 per second, no terminal term.
 
 A forecast that is missing, short or not finite makes the step fall back to the rule;
@@ -32,6 +34,7 @@ from tracked_ems.model.powertrain import Powertrain
 FloatArray = NDArray[np.float64]
 
 COSTS = ("terminal", "eq4")
+CHARGE_VALUE_RANGE = (0.5, 1.5)  # the adapted charge value stays within this share of its start
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,7 @@ class MpcParams:
     soc_points: int = 21  # local SOC grid over the range the horizon can reach
     charge_value_g_per_soc: float = 0.0  # 0: derive from the genset's best efficiency
     soc_pull_g_per_soc2: float = 20000.0  # terminal: soft quadratic pull to SOC_target
+    charge_value_gain_g_per_soc2_s: float = 0.0  # terminal: integral SOC feedback on lambda (0 = constant)
     w_fuel: float = 1.0  # eq4: weight of fuel (g)
     w_soc_per_s: float = 2000.0  # eq4: weight of (SOC - target)^2 per second
     report_plan: bool = False  # also roll the optimum out over the horizon (SOC and control plans)
@@ -52,7 +56,8 @@ class MpcParams:
             raise ValueError(f"mpc.cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
         if self.soc_points < 3:
             raise ValueError(f"mpc.soc_points must be >= 3, got {self.soc_points}")
-        for name in ("charge_value_g_per_soc", "soc_pull_g_per_soc2", "w_fuel", "w_soc_per_s"):
+        for name in ("charge_value_g_per_soc", "soc_pull_g_per_soc2", "charge_value_gain_g_per_soc2_s", "w_fuel",
+                     "w_soc_per_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"mpc.{name} must be >= 0")
 
@@ -69,6 +74,15 @@ def charge_value_g_per_soc(powertrain: Powertrain) -> float:
     g_per_j = float(np.min(line.fuel_rate_gps[1:] / line.power_w[1:]))
     soc_target = powertrain.params.limits.soc_target
     return g_per_j * float(powertrain.battery.voc_v(soc_target)) * powertrain.battery.capacity_as
+
+
+def adapted_charge_value(value_g_per_soc: float, initial_g_per_soc: float, soc: float, soc_target: float,
+                         gain_g_per_soc2_s: float, dt_s: float) -> float:
+    """Integral SOC feedback on the charge value (adaptive ECMS): lambda + gain (SOC_target - SOC) dt,
+    within CHARGE_VALUE_RANGE x ``initial_g_per_soc``. Below target charge is worth more, above less."""
+    lo, hi = CHARGE_VALUE_RANGE
+    value = value_g_per_soc + gain_g_per_soc2_s * (soc_target - soc) * dt_s
+    return min(max(value, lo * initial_g_per_soc), hi * initial_g_per_soc)
 
 
 def local_soc_grid(soc: float, reach: float, points: int, soc_min: float, soc_max: float) -> FloatArray:
@@ -91,6 +105,7 @@ class Mpc:
         lim = powertrain.params.limits
         bat = powertrain.battery
         self.charge_value = self.params.charge_value_g_per_soc or charge_value_g_per_soc(powertrain)
+        self.charge_value_now = self.charge_value  # adapted every decision (adapted_charge_value)
         max_power = max(bat.params.p_discharge_max_w, bat.params.p_charge_max_w)
         soc_per_step = max_power * dt_s / (float(bat.voc_v(lim.soc_min)) * bat.capacity_as) * 1.1
         self.reach = soc_per_step * self.params.horizon_steps
@@ -103,7 +118,7 @@ class Mpc:
         if self.params.cost == "eq4":
             return np.zeros_like(soc_grid)
         dev = soc_grid - self.powertrain.params.limits.soc_target
-        return -self.charge_value * dev + self.params.soc_pull_g_per_soc2 * dev**2
+        return -self.charge_value_now * dev + self.params.soc_pull_g_per_soc2 * dev**2
 
     def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:
         started = time.perf_counter()
@@ -115,6 +130,10 @@ class Mpc:
             return Decision(fallback.setpoint, Mode.FALLBACK_RULE, fallback.p_gen_target_w,
                             time.perf_counter() - started, reason)
         lim = self.powertrain.params.limits
+        if self.params.charge_value_gain_g_per_soc2_s > 0.0:
+            self.charge_value_now = adapted_charge_value(self.charge_value_now, self.charge_value, inputs.soc,
+                                                         lim.soc_target, self.params.charge_value_gain_g_per_soc2_s,
+                                                         dt_s)
         grid = local_soc_grid(inputs.soc, self.reach, self.params.soc_points, lim.soc_min, lim.soc_max)
         terminal = np.repeat(self.terminal_cost(grid)[:, None], self.engine.speed_grid_rpm.size, axis=1)
         ctg = self.engine.backward(forecast[1:horizon], grid, terminal, self.stage_cost)

@@ -137,6 +137,8 @@ MPC_SPECS = {
     "soc_points": ParamSpec("local SOC grid points", 3, 100_000),
     "charge_value_g_per_soc": ParamSpec("fuel value of one unit of SOC [g]; 0 = derived", 0.0, BIG),
     "soc_pull_g_per_soc2": ParamSpec("terminal cost: quadratic pull to the SOC target [g]", 0.0, BIG),
+    "charge_value_gain_g_per_soc2_s": ParamSpec("terminal cost: integral SOC feedback on the charge value", 0.0,
+                                                BIG),
     "w_fuel": ParamSpec("eq. 4: weight of fuel", 0.0, BIG),
     "w_soc_per_s": ParamSpec("eq. 4: weight of (SOC - target)^2 per second", 0.0, BIG),
     "report_plan": ParamSpec("roll the optimum out over the horizon for /ems/decision"),
