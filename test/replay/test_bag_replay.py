@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from bag_samples import write_input_bag
 from helpers import REPO_ROOT, process_env
 
 from tracked_ems.bags.reader import BagReader
@@ -57,6 +58,21 @@ def test_offline_replay_reproduces_the_recorded_setpoints(bag: Path, tmp_path: P
     assert c["matched"] == c["recorded"] == out["metrics"]["steps"] > 100
     assert len(out["setpoints"]["t_s"]) == out["metrics"]["steps"]
     assert out["node_warnings"] == {}
+
+
+def test_a_field_bag_at_its_own_rates_gives_one_setpoint_per_period(tmp_path: Path) -> None:
+    """A vehicle's bag (odometry 20 Hz, battery and genset 10 Hz, path 1 Hz; no setpoints, no
+    /clock): the EMS decides once per control period, in MPC mode, from the first forecast on."""
+    bag = tmp_path / "field"
+    write_input_bag(bag, duration_s=20.0)
+    code, stderr, out = replay(bag, tmp_path / "out.json")
+    assert code == 0, stderr[-3000:]
+    assert out is not None and "compare" not in out
+    stamps = out["setpoints"]["t_s"]
+    assert stamps == [5.0 + k for k in range(len(stamps))] and len(stamps) >= 19
+    assert set(out["setpoints"]["mode"]) == {"mpc"}
+    assert out["inputs"]["/vehicle/odom"] == 400
+    assert set(out["node_warnings"]) <= {"speed_planner.warnings.no path"}  # odometry before the first path
 
 
 def test_a_changed_ems_fails_with_a_readable_diff(tmp_path: Path) -> None:
