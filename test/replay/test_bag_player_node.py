@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import re
 import signal
+import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 from bag_samples import NS, write_input_bag
 from helpers import Proc
@@ -100,6 +102,44 @@ def test_topic_selection_and_window(
         for _, _, m in replayed.messages(["/vehicle/battery"])
     ]
     assert stamps == [7 * NS + k * NS // 10 for k in range(20)]
+
+
+@pytest.mark.parametrize("keep_spacing", [True, False])
+def test_a_stalled_player_keeps_the_spacing_or_catches_up(
+    start_proc: Callable[..., Proc], source_bag: Path, tmp_path: Path, keep_spacing: bool
+) -> None:
+    """The player stopped (SIGSTOP) for 0.6 s mid-window: by default the odometry after the
+    stall goes out 50 ms apart as recorded; with keep_spacing false it catches up in a burst."""
+    out = tmp_path / "stalled"
+    rec = start_proc(
+        ["-m", "tracked_ems.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={out}",
+         "-p", "topics:=[/vehicle/odom]"],
+        python=True, name="recorder",
+    )  # fmt: skip
+    rec.wait_for_output(r"recording to", timeout_s=30)
+    player = start_proc(
+        ["-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={source_bag}",
+         "-p", "topics:=[/vehicle/odom]", "-p", "end_offset_s:=3.0", "-p", "clock:=false",
+         "-p", f"keep_spacing:={str(keep_spacing).lower()}"],
+        python=True, name="player",
+    )  # fmt: skip
+    player.wait_for_output(r"playing 3.000 s of bag", timeout_s=30)
+    time.sleep(1.0)
+    player.send_signal(signal.SIGSTOP)
+    time.sleep(0.6)
+    player.send_signal(signal.SIGCONT)
+    assert player.wait(timeout_s=30) == 0, player.tail()
+    rec.send_signal(signal.SIGINT)
+    assert rec.wait(timeout_s=30) == 0, rec.tail()
+
+    received = np.array([m.time_ns for m in BagReader(out).raw_messages(["/vehicle/odom"])]) / NS
+    assert received.size == 60, received.size
+    gaps = np.diff(received)
+    assert gaps.max() > 0.4  # the stall is in the recording
+    if keep_spacing:
+        assert gaps.min() > 0.025, f"a burst after the stall: gaps down to {gaps.min() * 1e3:.1f} ms"
+    else:
+        assert np.sum(gaps < 0.01) >= 5, "no catch-up burst after the stall"
 
 
 def test_bad_bag_exits_2_with_one_line(start_proc: Callable[..., Proc], tmp_path: Path) -> None:

@@ -11,7 +11,10 @@ before the next message goes out, as the plant simulator does, so a node gets a 
 before the odometry that needs it. ``wait_for_subscribers_s`` (start once every topic has
 a subscriber, or after this) and
 ``wait_for_nodes`` (names: also wait until these nodes are up and every subscription on
-the played topics is matched, so no node misses the first messages).
+the played topics is matched, so no node misses the first messages). ``keep_spacing``
+(default true): a message sent late (the player stalled) delays the rest of the schedule by
+as much, so no burst of catch-up messages follows and each control period's inputs reach
+the nodes as far apart as recorded; false catches up, as ``ros2 bag play`` does.
 Exits 0 when the window has been played, 2 on a bad bag or parameter, 130 on a signal.
 """
 
@@ -59,6 +62,9 @@ class BagPlayerNode(Node):
         self.declare_parameter(
             "clock_hz", 100.0, _range("/clock rate between messages [1/s wall]", 1.0, 1000.0)
         )
+        self.declare_parameter(
+            "keep_spacing", True, ParameterDescriptor(description="after a stall, delay the schedule (no catch-up)")
+        )
         self.declare_parameter("wait_for_subscribers_s", 5.0, _range("wait for subscribers [s]", 0.0, 600.0))
         self.declare_parameter(
             "wait_for_nodes",
@@ -81,6 +87,7 @@ class BagPlayerNode(Node):
             self.log.warning(note)
         self.clock_period_s = 1.0 / float(self.get_parameter("clock_hz").value)
         self.wait_s = float(self.get_parameter("wait_for_subscribers_s").value)
+        self.keep_spacing = bool(self.get_parameter("keep_spacing").value)
         try:
             self.wait_nodes = set(self.get_parameter("wait_for_nodes").value or [])
         except ParameterUninitializedException:  # a typed parameter without a default: not given
@@ -130,7 +137,7 @@ class BagPlayerNode(Node):
         pb = self.playback
         counts = dict.fromkeys(self.pubs, 0)
         worst_late_s = 0.0
-        start = time.monotonic()
+        began = start = time.monotonic()  # start: the schedule's origin (moves after a stall)
         next_clock = 0.0
         for play_ns, msg in pb.schedule():
             due = pb.due_s(play_ns)
@@ -145,7 +152,10 @@ class BagPlayerNode(Node):
                 time.sleep(min(max(0.0, wake - now), MAX_SLEEP_S))  # short: signals are seen promptly
             if stop:
                 break
-            worst_late_s = max(worst_late_s, time.monotonic() - start - due)
+            late_s = time.monotonic() - start - due
+            worst_late_s = max(worst_late_s, late_s)
+            if self.keep_spacing and late_s > 0.0:
+                start += late_s  # the rest of the schedule moves with this message
             self._publish_clock(play_ns)
             pub = self.pubs[msg.topic]
             pub.publish(msg.data)
@@ -157,7 +167,7 @@ class BagPlayerNode(Node):
         self._publish_clock(pb.end_ns - 1)
         for pub in self.pubs.values():
             pub.wait_for_all_acked(Duration(seconds=2))
-        wall_s = time.monotonic() - start
+        wall_s = time.monotonic() - began
         return {"counts": counts, "wall_s": wall_s, "bag_s": pb.duration_s, "worst_late_s": worst_late_s}
 
     def _publish_clock(self, time_ns: int) -> None:
@@ -193,6 +203,8 @@ def main(args: list[str] | None = None) -> int:
         return 2
     try:
         node.wait_for_subscribers(stop)
+        pb = node.playback
+        node.log.info(f"playing {pb.duration_s:.3f} s of bag at x{pb.options.rate:g}: {', '.join(node.pubs)}")
         result = node.play(stop)
         counts = ", ".join(f"{t} {n}" for t, n in result["counts"].items())
         node.log.info(
