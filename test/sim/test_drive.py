@@ -137,6 +137,16 @@ def test_trace_drive_tracks_the_trace_with_lag() -> None:
     np.testing.assert_array_equal(drive.yaw_rate_radps, 0.0)
 
 
+def test_a_trace_that_starts_late_drives_the_same() -> None:
+    """A logger's time column rarely starts at 0: the drive is the same, on drive time from 0."""
+    base = trace(5.0)
+    late = TraceScenario("late", base.time_s + 1.7e9, base.speed_mps, base.grade_rad, "test")
+    a, b = (drive_scenario(s, seed=0, driver_params=CALM) for s in (base, late))
+    assert b.n_steps == a.n_steps == 60
+    np.testing.assert_array_equal(b.v_mps, a.v_mps)
+    np.testing.assert_array_equal(b.plan_mps, a.plan_mps)
+
+
 def test_trace_speed_capped_at_v_max() -> None:
     driver = TraceDriver(trace(30.0), seed=0)
     assert driver.plan_speeds_mps(driver.initial_state()).max() == V_MAX

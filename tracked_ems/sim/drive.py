@@ -428,7 +428,7 @@ class TraceDriver:
         return np.asarray(self.intention_mps[k + 1 : k + 1 + self.horizon_steps], dtype=np.float64)
 
     def _step_index(self, state: DriveState) -> int:
-        return min(int(round((state.t_s - float(self.scenario.time_s[0])) / self.dt_s)), self.n_steps)
+        return min(int(round(state.t_s / self.dt_s)), self.n_steps)  # drive time: 0 at the first sample
 
     def step(self, state: DriveState, plan_speeds_mps: ArrayLike) -> DriveState:
         plan = _check_plan(plan_speeds_mps, self.horizon_steps)
