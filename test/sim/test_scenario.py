@@ -26,6 +26,17 @@ def test_trace_grade_is_converted_to_radians(tmp_path):
     assert sc.grade_rad[0] == pytest.approx(np.arctan(0.1))
 
 
+def test_spreadsheet_exports_load_the_same(tmp_path):
+    """A byte-order mark (Excel's "CSV UTF-8"), CRLF line ends and spaces after commas."""
+    plain = load_scenario(write(tmp_path, "time_s,speed_m_s\n0,0\n1,1.5\n2,2\n", "plain.csv"))
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbftime_s, speed_m_s\r\n0, 0\r\n1, 1.5\r\n2, 2\r\n")
+    other = load_scenario(bom)
+    assert isinstance(other, TraceScenario) and isinstance(plain, TraceScenario)
+    np.testing.assert_array_equal(other.speed_mps, plain.speed_mps)
+    np.testing.assert_array_equal(other.time_s, plain.time_s)
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [

@@ -256,7 +256,7 @@ def drive_windows(
 
 def read_cycle(path: Path) -> tuple[FloatArray, FloatArray]:
     """(time_s, speed_mps) of a recorded cycle CSV (``time_s`` or ``cycle_sec``, ``speed_m_s``)."""
-    with path.open(newline="") as handle:
+    with path.open(newline="", encoding="utf-8-sig") as handle:
         rows = list(csv.DictReader(handle))
     if not rows:
         raise ValueError(f"{path}: empty cycle")

@@ -67,7 +67,7 @@ def bundled_scenario_path(name: str) -> Path:
 
 def _read_columns(path: Path) -> dict[str, list[str]]:
     try:
-        with path.open(newline="") as handle:
+        with path.open(newline="", encoding="utf-8-sig") as handle:  # -sig: a spreadsheet's byte-order mark
             rows = [row for row in csv.reader(handle) if row and not row[0].lstrip().startswith("#")]
     except FileNotFoundError:
         raise ValueError(f"{path}: file not found") from None
