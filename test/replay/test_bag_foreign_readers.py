@@ -67,7 +67,8 @@ def test_every_message_decodes_without_our_code(
 ) -> None:
     path, expected = mixed_bag
     reader = BagReader(path)
-    decoded = read_foreign(reader.mcap_path)
+    (mcap,) = reader.mcap_paths
+    decoded = read_foreign(mcap)
     assert len(decoded) == reader.message_count
     assert {d["encoding"] for d in decoded} == {"ros2msg"}
     for topic, info in reader.topics.items():
@@ -82,7 +83,8 @@ def test_std_messages_decode_to_the_written_values(
     mixed_bag: tuple[Path, dict[str, list[dict[str, Any]]]],
 ) -> None:
     path, _ = mixed_bag
-    decoded = read_foreign(BagReader(path).mcap_path)
+    (mcap,) = BagReader(path).mcap_paths
+    decoded = read_foreign(mcap)
     odom = [d["fields"] for d in decoded if d["topic"] == "/vehicle/odom"]
     assert [o["twist"]["twist"]["linear"]["x"] for o in odom] == pytest.approx([0.01 * k for k in range(60)])
     paths = [d["fields"] for d in decoded if d["topic"] == "/planning/local_path"]

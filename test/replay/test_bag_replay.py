@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 from bag_samples import write_input_bag
 from helpers import REPO_ROOT, process_env
 
@@ -116,6 +117,46 @@ def copy_bag(src: Path, dst: Path, drop: set[str], rename: dict[str, str] | None
             if topic not in writer.topics:
                 writer.add_topic(topic, raw.msgtype, offered_qos=reader.topics[raw.topic].offered_qos)
             writer.write(topic, raw.time_ns, raw.data)
+
+
+def split_bag(src: Path, dst: Path, at_s: float) -> None:
+    """``src`` as a two-file rosbag2 bag (as ``ros2 bag record --max-bag-duration`` leaves it):
+    messages before ``at_s`` in ``<dst>_0.mcap``, the rest in ``<dst>_1.mcap``, one metadata.yaml."""
+    reader = BagReader(src)
+    cut_ns = reader.start_ns + int(at_s * 1e9)
+    parts = [dst.parent / f"{dst.name}_part{k}" for k in range(2)]
+    for k, part in enumerate(parts):
+        with BagWriter(part) as writer:
+            for raw in reader.raw_messages():
+                if (raw.time_ns >= cut_ns) == bool(k):
+                    if raw.topic not in writer.topics:
+                        writer.add_topic(raw.topic, raw.msgtype, offered_qos=reader.topics[raw.topic].offered_qos)
+                    writer.write(raw.topic, raw.time_ns, raw.data)
+    dst.mkdir()
+    names = [f"{dst.name}_{k}.mcap" for k in range(2)]
+    for part, name in zip(parts, names):
+        next(part.glob("*.mcap")).rename(dst / name)
+    meta = yaml.safe_load((parts[0] / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["relative_file_paths"] = names
+    (dst / "metadata.yaml").write_text(yaml.safe_dump(meta))
+
+
+def test_a_split_bag_replays_as_one(tmp_path: Path) -> None:
+    bag = tmp_path / "split"
+    split_bag(DEFAULT_BAG, bag, at_s=137.5)
+    reader = BagReader(bag)
+    whole = BagReader(DEFAULT_BAG)
+    assert len(reader.mcap_paths) == 2 and reader.message_count == whole.message_count
+    assert {t: i.message_count for t, i in reader.topics.items()} == {
+        t: i.message_count for t, i in whole.topics.items()}
+    assert (reader.start_ns, reader.end_ns) == (whole.start_ns, whole.end_ns)
+    code, stderr, out = replay(bag, tmp_path / "out.json", "--compare")
+    assert code == 0, stderr[-3000:]
+    assert out is not None and out["compare"]["equal_within_tolerance"]
+    assert out["compare"]["matched"] == out["compare"]["recorded"] == 300
+    (bag / "split_1.mcap").unlink()
+    with pytest.raises(ValueError, match="lists split_1.mcap, which is missing"):
+        BagReader(bag)
 
 
 def test_bad_bags_exit_2_with_one_line(tmp_path: Path) -> None:

@@ -1,8 +1,9 @@
 """Read rosbag2 MCAP bags safely: every failure is one clear ``ValueError`` line, and a
 file cut short (recorder killed, copy interrupted) still yields its valid prefix.
 
-A bag is a rosbag2 folder (``metadata.yaml`` + one ``.mcap``), a folder holding just
-one ``.mcap`` (a recording that never got its ``metadata.yaml``) or a bare ``.mcap``.
+A bag is a rosbag2 folder (``metadata.yaml`` + its ``.mcap`` files: a recording split by
+size or duration is read as one, file after file), a folder holding just one ``.mcap`` (a
+recording that never got its ``metadata.yaml``) or a bare ``.mcap``.
 
 Opening indexes the bag: topics, types, counts and time range from the MCAP summary
 when the file is complete, otherwise from one scan that finds where the valid data
@@ -102,12 +103,12 @@ def _record_body(stream: bytes | memoryview) -> ReadDataStream:
     return ReadDataStream(BytesIO(bytes(stream)))
 
 
-class BagReader:
-    """An opened bag; iterate :meth:`messages` or :meth:`raw_messages` (any number of times)."""
+class McapFile:
+    """One opened MCAP file of a bag; ``path`` is how errors name it."""
 
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        self.mcap_path = _locate_mcap(self.path)
+    def __init__(self, mcap_path: Path, path: Path) -> None:
+        self.path = path
+        self.mcap_path = mcap_path
         self.total_bytes = self.mcap_path.stat().st_size
         with self.mcap_path.open("rb") as f:
             self._data_start = _check_header(f, self.mcap_path, self.total_bytes)
@@ -155,29 +156,6 @@ class BagReader:
     def truncation(self) -> Truncation | None:
         """Set when the file is cut short or damaged: how much of it is readable."""
         return self._index.truncation
-
-    def truncation_note(self) -> str:
-        """One line about the truncation, empty for a complete file."""
-        if self.truncation is None:
-            return ""
-        return self.truncation.describe(self.message_count, self.start_ns, self.end_ns)
-
-    def require(self, expected: Mapping[str, str]) -> None:
-        """Fail unless the bag has messages and every ``topic -> type`` in ``expected``
-        is present with that type and at least one message."""
-        if self.message_count == 0:
-            note = f" ({self.truncation.reason})" if self.truncation else ""
-            raise ValueError(f"{self.path}: bag has no messages{note}")
-        topics = self.topics
-        missing = [t for t in expected if t not in topics or topics[t].message_count == 0]
-        if missing:
-            have = ", ".join(sorted(topics)) or "none"
-            raise ValueError(f"{self.path}: missing required topics {', '.join(missing)} (bag has: {have})")
-        for topic, msgtype in expected.items():
-            if topics[topic].msgtype != msgtype:
-                raise ValueError(
-                    f"{self.path}: topic {topic} has type {topics[topic].msgtype}, expected {msgtype}"
-                )
 
     # ------------------------------------------------------------------ messages
     def raw_messages(
@@ -275,26 +253,127 @@ class BagReader:
         return store
 
 
+class BagReader:
+    """An opened bag, its files read as one in order; iterate :meth:`messages` or
+    :meth:`raw_messages` (any number of times)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        found = _locate_mcaps(self.path)
+        self.files = [McapFile(f, self.path if len(found) == 1 else f) for f in found]
+        self.total_bytes = sum(f.total_bytes for f in self.files)
+
+    @property
+    def mcap_paths(self) -> list[Path]:
+        return [f.mcap_path for f in self.files]
+
+    @property
+    def topics(self) -> dict[str, TopicInfo]:
+        """Every topic in the bag (by name) with its type and message count."""
+        out: dict[str, TopicInfo] = {}
+        for part in self.files:
+            for name, info in part.topics.items():
+                if name in out:
+                    first = out[name]
+                    info = TopicInfo(name, first.msgtype, first.message_count + info.message_count, first.offered_qos)
+                out[name] = info
+        return out
+
+    @property
+    def message_count(self) -> int:
+        return sum(f.message_count for f in self.files)
+
+    @property
+    def start_ns(self) -> int:
+        return min((f.start_ns for f in self.files if f.message_count), default=0)
+
+    @property
+    def end_ns(self) -> int:
+        return max((f.end_ns for f in self.files if f.message_count), default=0)
+
+    @property
+    def truncation(self) -> Truncation | None:
+        """Set when a file is cut short or damaged: how much of it is readable."""
+        return next((f.truncation for f in self.files if f.truncation is not None), None)
+
+    def truncation_note(self) -> str:
+        """One line about the truncation, empty for a complete file."""
+        if self.truncation is None:
+            return ""
+        return self.truncation.describe(self.message_count, self.start_ns, self.end_ns)
+
+    def require(self, expected: Mapping[str, str]) -> None:
+        """Fail unless the bag has messages and every ``topic -> type`` in ``expected``
+        is present with that type and at least one message."""
+        if self.message_count == 0:
+            note = f" ({self.truncation.reason})" if self.truncation else ""
+            raise ValueError(f"{self.path}: bag has no messages{note}")
+        topics = self.topics
+        missing = [t for t in expected if t not in topics or topics[t].message_count == 0]
+        if missing:
+            have = ", ".join(sorted(topics)) or "none"
+            raise ValueError(f"{self.path}: missing required topics {', '.join(missing)} (bag has: {have})")
+        for topic, msgtype in expected.items():
+            if topics[topic].msgtype != msgtype:
+                raise ValueError(
+                    f"{self.path}: topic {topic} has type {topics[topic].msgtype}, expected {msgtype}"
+                )
+
+    def raw_messages(
+        self,
+        topics: Collection[str] | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[RawMessage]:
+        """Stored messages of ``topics`` (default: all) with ``start_ns <= t < end_ns``, file by file."""
+        for part, wanted in self._parts(topics):
+            yield from part.raw_messages(wanted, start_ns, end_ns)
+
+    def messages(
+        self,
+        topics: Collection[str] | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        """``(topic, time_ns, msg)`` with ``msg`` deserialized (a rosbags dataclass), file by file."""
+        for part, wanted in self._parts(topics):
+            yield from part.messages(wanted, start_ns, end_ns)
+
+    def _parts(self, topics: Collection[str] | None) -> Iterator[tuple[McapFile, list[str] | None]]:
+        """Each file with the asked topics it holds (an unknown topic is an error)."""
+        if topics is not None:
+            unknown = sorted(set(topics) - set(self.topics))
+            if unknown:
+                raise ValueError(f"{self.path}: no topic {', '.join(unknown)} in the bag")
+        for part in self.files:
+            if topics is None:
+                yield part, None
+                continue
+            held = [t for t in topics if t in part.topics]
+            if held:
+                yield part, held
+
+
 # ---------------------------------------------------------------------- locating
-def _locate_mcap(path: Path) -> Path:
+def _locate_mcaps(path: Path) -> list[Path]:
     if not path.exists():
         raise ValueError(f"{path}: no such file or folder")
     if path.is_file() and path.name == "metadata.yaml":
         path = path.parent
     if path.is_file():
-        return path
+        return [path]
     meta = path / "metadata.yaml"
     if meta.is_file():
-        return _mcap_from_metadata(meta)
+        return _mcaps_from_metadata(meta)
     found = sorted(path.glob("*.mcap"))
     if len(found) == 1:
-        return found[0]
+        return found
     if not found:
         raise ValueError(f"{path}: not a bag (no metadata.yaml and no .mcap file)")
     raise ValueError(f"{path}: several .mcap files and no metadata.yaml; pass one file")
 
 
-def _mcap_from_metadata(meta: Path) -> Path:
+def _mcaps_from_metadata(meta: Path) -> list[Path]:
     try:
         info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
         storage = str(info.get("storage_identifier", ""))
@@ -308,12 +387,12 @@ def _mcap_from_metadata(meta: Path) -> Path:
         )
     if compression.lower() == "file":
         raise ValueError(f"{meta}: file-compressed bags are not supported; decompress the .mcap first")
-    if len(files) != 1:
-        raise ValueError(f"{meta}: {len(files)} storage files; only single-file bags are supported")
-    mcap = meta.parent / files[0]
-    if not mcap.is_file():
-        raise ValueError(f"{meta}: lists {files[0]}, which is missing")
-    return mcap
+    if not files:
+        raise ValueError(f"{meta}: lists no storage files")
+    missing = [f for f in files if not (meta.parent / f).is_file()]
+    if missing:
+        raise ValueError(f"{meta}: lists {', '.join(missing)}, which {'is' if len(missing) == 1 else 'are'} missing")
+    return [meta.parent / f for f in files]
 
 
 def _check_header(f: IO[bytes], path: Path, total: int) -> int:
