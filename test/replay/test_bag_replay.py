@@ -180,3 +180,16 @@ def test_bad_bags_exit_2_with_one_line(tmp_path: Path) -> None:
         (line,) = error_lines(stderr)
         assert message in line, line
         assert "Traceback" not in stderr and out is None
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("ems:mpc.horizon_steps:=0", "mpc.horizon_steps out of range"),
+    ("ems:mpc.horizon_step:=4", "ems has no parameter mpc.horizon_step"),  # a typo must not pass silently
+    ("emz:mpc.horizon_steps:=4", "no node emz in the replay"),
+])
+def test_bad_overrides_exit_2_with_one_line(tmp_path: Path, override: str, message: str) -> None:
+    code, stderr, out = replay(DEFAULT_BAG, tmp_path / "out.json", "--set", override)
+    assert code == 2, stderr
+    (line,) = error_lines(stderr)
+    assert message in line, line
+    assert "Traceback" not in stderr and out is None

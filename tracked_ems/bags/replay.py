@@ -132,6 +132,7 @@ class HeadlessGraph:
 
     def __init__(self, ros_args: Sequence[str] = ()) -> None:
         import rclpy
+        from rclpy.exceptions import ParameterException
         from rclpy.signals import SignalHandlerOptions
         from rclpy.utilities import ok, try_shutdown
 
@@ -154,7 +155,15 @@ class HeadlessGraph:
         try:
             self.nodes = [type(f"Headless{cls.__name__}", (cls,), {"publish": capture})() for cls in
                           (SpeedPlannerNode, VelocityPredictorNode, EmsNode)]  # fmt: skip
+        except ParameterException as exc:  # a --set value out of range or of the wrong type
+            try_shutdown()
+            raise ValueError(str(exc)) from None
         except Exception:
+            try_shutdown()
+            raise
+        try:
+            _check_overrides(ros_args, self.nodes)
+        except ValueError:
             try_shutdown()
             raise
         torch = sys.modules.get("torch")
@@ -195,6 +204,22 @@ class HeadlessGraph:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
+
+
+def _check_overrides(ros_args: Sequence[str], nodes: Sequence[Any]) -> None:
+    """Every ``-p node:param:=value`` names one of ``nodes`` and a parameter it declares (ROS
+    itself ignores an override nobody declares, so a typo would change nothing silently)."""
+    by_name = {node.get_name(): node for node in nodes}
+    for flag, item in zip(ros_args, ros_args[1:]):
+        if flag != "-p" or ":=" not in item:
+            continue
+        target, _, name = item.split(":=", 1)[0].rpartition(":")
+        if not target:
+            continue  # a parameter for every node
+        if target not in by_name:
+            raise ValueError(f"{item}: no node {target} in the replay (nodes: {', '.join(sorted(by_name))})")
+        if not by_name[target].has_parameter(name):
+            raise ValueError(f"{item}: {target} has no parameter {name}")
 
 
 # ---------------------------------------------------------------------- replay
