@@ -17,11 +17,6 @@ ems:
       w_fuel: 1.0            # eq4: omega_1
       w_soc_per_s: 2000.0    # eq4: omega_2 per second
       report_plan: true      # roll the optimum out over the horizon for /ems/decision (offline loop: off)
-    global_dp:
-      soc_points: 81                      # second pass, over the band the optimal SOC uses (+ final-SOC node)
-      coarse_soc_points: 21               # first pass, over [soc_min, soc_max]
-      band_margin_soc: 0.01               # margin around the first pass's SOC band
-      terminal_penalty_g_per_soc: 200000.0  # |SOC_N - SOC_final| penalty, ~40x the fuel value of charge
     supervisor:               # tracked_ems.ems.supervisor.SupervisorParams: the EMS fallbacks
       control_period_s: 1.0               # one decision per period (= the plant / MPC step dt)
       forecast_timeout_periods: 2.0       # forecast older than this (or malformed): power-following rule

@@ -196,6 +196,14 @@ def test_out_of_range_parameter_is_rejected_at_start(tmp_path: Path) -> None:
     assert re.search(r"v_min_mps", proc.output()), proc.output()
 
 
+def test_an_override_of_no_parameter_is_warned_about(tmp_path: Path) -> None:
+    proc = start_process(node_cmd("speed_planner", v_max_mpz=3.0), log_path=tmp_path / "planner.log")
+    try:
+        proc.wait_for_output(r"WARN.*ignored: no parameter v_max_mpz on this node", timeout_s=30)
+    finally:
+        proc.stop()
+
+
 def test_out_of_range_parameter_is_rejected_on_a_runtime_set(graph: Graph) -> None:
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient

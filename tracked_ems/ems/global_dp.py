@@ -44,7 +44,7 @@ class GlobalDpParams:
 
 
 def load_global_dp_params() -> GlobalDpParams:
-    return load_params(GlobalDpParams, "ems", section="global_dp")
+    return load_params(GlobalDpParams, "global_dp", section="global_dp")
 
 
 def soc_grid_with(soc_min: float, soc_max: float, points: int, node: float) -> FloatArray:

@@ -195,6 +195,10 @@ def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) ->
         print(f"error: {exc}", file=sys.stderr)
         try_shutdown()
         return 2
+    # ROS drops an override of a parameter nobody declares: say so, or a typo changes nothing unseen
+    ignored = sorted(name for name in getattr(node, "_parameter_overrides", {}) if not node.has_parameter(name))
+    if ignored:
+        node.log.warning(f"ignored: no parameter {', '.join(ignored)} on this node")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
