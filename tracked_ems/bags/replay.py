@@ -207,19 +207,17 @@ class HeadlessGraph:
 
 
 def _check_overrides(ros_args: Sequence[str], nodes: Sequence[Any]) -> None:
-    """Every ``-p node:param:=value`` names one of ``nodes`` and a parameter it declares (ROS
-    itself ignores an override nobody declares, so a typo would change nothing silently)."""
+    """Every ``-p node:param:=value`` names one of ``nodes`` and a parameter it declares."""
+    from tracked_ems.nodes.common import undeclared_overrides
+
     by_name = {node.get_name(): node for node in nodes}
     for flag, item in zip(ros_args, ros_args[1:]):
-        if flag != "-p" or ":=" not in item:
-            continue
-        target, _, name = item.split(":=", 1)[0].rpartition(":")
-        if not target:
-            continue  # a parameter for every node
-        if target not in by_name:
+        target = item.split(":=", 1)[0].rpartition(":")[0] if flag == "-p" else ""
+        if target and target not in by_name:
             raise ValueError(f"{item}: no node {target} in the replay (nodes: {', '.join(sorted(by_name))})")
-        if not by_name[target].has_parameter(name):
-            raise ValueError(f"{item}: {target} has no parameter {name}")
+    for name, node in by_name.items():
+        if ignored := undeclared_overrides(node):
+            raise ValueError(f"{name} has no parameter {', '.join(ignored)}")
 
 
 # ---------------------------------------------------------------------- replay

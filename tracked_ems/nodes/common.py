@@ -186,6 +186,12 @@ class GraphNode(Node):
         """Release resources before the node is destroyed (a node overrides this)."""
 
 
+def undeclared_overrides(node: Node) -> list[str]:
+    """Parameter overrides given to ``node`` that it does not declare: ROS drops them silently,
+    so a typo would change nothing unseen. (rclpy keeps the overrides in a private field.)"""
+    return sorted(name for name in getattr(node, "_parameter_overrides", {}) if not node.has_parameter(name))
+
+
 def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
     """Create the node, spin until SIGINT/SIGTERM or the node finishes, shut down cleanly."""
     stop = init_ros(args)
@@ -195,8 +201,7 @@ def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) ->
         print(f"error: {exc}", file=sys.stderr)
         try_shutdown()
         return 2
-    # ROS drops an override of a parameter nobody declares: say so, or a typo changes nothing unseen
-    ignored = sorted(name for name in getattr(node, "_parameter_overrides", {}) if not node.has_parameter(name))
+    ignored = undeclared_overrides(node)
     if ignored:
         node.log.warning(f"ignored: no parameter {', '.join(ignored)} on this node")
     executor = SingleThreadedExecutor()
