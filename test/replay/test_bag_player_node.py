@@ -135,11 +135,15 @@ def test_a_stalled_player_keeps_the_spacing_or_catches_up(
     received = np.array([m.time_ns for m in BagReader(out).raw_messages(["/vehicle/odom"])]) / NS
     assert received.size == 60, received.size
     gaps = np.diff(received)
-    assert gaps.max() > 0.4  # the stall is in the recording
+    stall = int(np.argmax(gaps))
+    assert gaps[stall] > 0.4  # the stall is in the recording
+    # the 5 messages after it: 0.2 s as recorded, or a few ms in a catch-up burst (receive times
+    # jitter by some 10 ms on a loaded machine, so no single gap is checked)
+    after_s = received[stall + 6] - received[stall + 1]
     if keep_spacing:
-        assert gaps.min() > 0.025, f"a burst after the stall: gaps down to {gaps.min() * 1e3:.1f} ms"
+        assert after_s > 0.15, f"a burst after the stall: 5 messages in {after_s * 1e3:.1f} ms"
     else:
-        assert np.sum(gaps < 0.01) >= 5, "no catch-up burst after the stall"
+        assert after_s < 0.05, f"no catch-up burst after the stall: 5 messages in {after_s * 1e3:.1f} ms"
 
 
 def test_bad_bag_exits_2_with_one_line(start_proc: Callable[..., Proc], tmp_path: Path) -> None:
