@@ -206,12 +206,10 @@ class McapFile:
         return schema.name if schema is not None else ""
 
     def _channel_ids(self, topics: Collection[str] | None) -> list[int]:
+        """Channels of ``topics`` (all when None); BagReader asks only for topics the file holds."""
         channels = self._index.channels
         if topics is None:
             return sorted(channels)
-        unknown = sorted(set(topics) - {c.topic for c in channels.values()})
-        if unknown:
-            raise ValueError(f"{self.path}: no topic {', '.join(unknown)} in the bag")
         return sorted(cid for cid, c in channels.items() if c.topic in topics)
 
     def _store(self, cid: int) -> Typestore:
