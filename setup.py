@@ -23,12 +23,12 @@ setup(
     entry_points={
         "console_scripts": [
             "tracked-ems = tracked_ems.cli:main",
-            "bag_recorder = tracked_ems.nodes.bag_recorder_node:main",
-            "bag_player = tracked_ems.nodes.bag_player_node:main",
-            "speed_planner = tracked_ems.nodes.speed_planner_node:main",
-            "velocity_predictor = tracked_ems.nodes.velocity_predictor_node:main",
-            "ems = tracked_ems.nodes.ems_node:main",
-            "plant_sim = tracked_ems.nodes.plant_sim_node:main",
+            "bag_recorder = tracked_ems.ros.nodes.bag_recorder_node:main",
+            "bag_player = tracked_ems.ros.nodes.bag_player_node:main",
+            "speed_planner = tracked_ems.ros.nodes.speed_planner_node:main",
+            "velocity_predictor = tracked_ems.ros.nodes.velocity_predictor_node:main",
+            "ems = tracked_ems.ros.nodes.ems_node:main",
+            "plant_sim = tracked_ems.ros.nodes.plant_sim_node:main",
         ],
     },
 )

@@ -24,7 +24,7 @@ ems:
       hold_periods: 3.0                   # then ramp to safe idle
       idle_torque_ramp_nm_per_s: 50.0     # safe idle: generator torque ramp-down
       solve_budget_s: 0.25                # MPC solve slower than this: flagged best effort
-    node:                     # tracked_ems.nodes.common.NodeTiming: the ems node's waits (wall clock)
+    node:                     # tracked_ems.ros.parameters.NodeTiming: the ems node's waits (wall clock)
       input_wait_s: 0.3                   # wait this long for the period's forecast, then decide without it
       startup_wait_s: 30.0                # the same before the first forecast (discovery, model loading)
       diagnostics_period_s: 1.0

@@ -1,5 +1,5 @@
-# Plant-simulator node (tracked_ems/nodes/plant_sim_node.py): the vehicle on a scenario, in lockstep
-# with the graph on sim time. Maps 1:1 to tracked_ems.nodes.parameters.PlantSimParams. The vehicle,
+# Plant-simulator node (tracked_ems/ros/nodes/plant_sim_node.py): the vehicle on a scenario, in lockstep
+# with the graph on sim time. Maps 1:1 to tracked_ems.ros.parameters.PlantSimParams. The vehicle,
 # driver and planner settings come from vehicle.yaml, driver.yaml and speed_planner.yaml.
 plant_sim:
   ros__parameters:

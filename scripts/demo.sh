@@ -33,7 +33,7 @@ tracked-ems simulate --scenario "$scenario" --strategy rule --json "$RUN/rule.js
 tracked-ems simulate --scenario "$scenario" --strategy global-dp --json "$RUN/global_dp.json"
 
 echo
-python -m tracked_ems.nodes.graph_report --run "$RUN" --offline "$RUN/offline.json" \
+python -m tracked_ems.cli.graph_report --run "$RUN" --offline "$RUN/offline.json" \
     --offline-trace "$RUN/offline_trace.csv"
 if [[ -d "$RUN/bag" ]]; then
     echo "bag: $RUN/bag ($(du -sh "$RUN/bag" | cut -f1))"

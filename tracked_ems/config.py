@@ -18,6 +18,8 @@ from typing import Any, TypeVar
 
 import yaml
 
+from tracked_ems.errors import InputError
+
 T = TypeVar("T")
 
 _ENV_CONFIG_DIR = "TRACKED_EMS_CONFIG_DIR"
@@ -45,17 +47,17 @@ def read_yaml(path: Path) -> dict[str, Any]:
     try:
         data = yaml.safe_load(path.read_text())
     except FileNotFoundError:
-        raise ValueError(f"{path}: parameter file not found") from None
+        raise InputError(f"{path}: parameter file not found") from None
     except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: not valid YAML ({exc})") from None
+        raise InputError(f"{path}: not valid YAML ({exc})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a mapping at the top level")
+        raise InputError(f"{path}: expected a mapping at the top level")
     if len(data) == 1:
         (inner,) = data.values()
         if isinstance(inner, dict) and "ros__parameters" in inner:
             params = inner["ros__parameters"]
             if not isinstance(params, dict):
-                raise ValueError(f"{path}: ros__parameters must be a mapping")
+                raise InputError(f"{path}: ros__parameters must be a mapping")
             return params
     return data
 
@@ -64,30 +66,30 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
     origin = typing.get_origin(hint)
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, Mapping):
-            raise ValueError(f"{where}: expected a mapping, got {value!r}")
+            raise InputError(f"{where}: expected a mapping, got {value!r}")
         return from_mapping(hint, value, where)  # type: ignore[arg-type]
     if hint is bool:
         if not isinstance(value, bool):
-            raise ValueError(f"{where}: expected true/false, got {value!r}")
+            raise InputError(f"{where}: expected true/false, got {value!r}")
         return value
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{where}: expected a number, got {value!r}")
+            raise InputError(f"{where}: expected a number, got {value!r}")
         result = float(value)
         if result != result or result in (float("inf"), float("-inf")):
-            raise ValueError(f"{where}: must be finite, got {value!r}")
+            raise InputError(f"{where}: must be finite, got {value!r}")
         return result
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{where}: expected an integer, got {value!r}")
+            raise InputError(f"{where}: expected an integer, got {value!r}")
         return value
     if hint is str:
         if not isinstance(value, str):
-            raise ValueError(f"{where}: expected a string, got {value!r}")
+            raise InputError(f"{where}: expected a string, got {value!r}")
         return value
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
-            raise ValueError(f"{where}: expected a list, got {value!r}")
+            raise InputError(f"{where}: expected a list, got {value!r}")
         (item_hint, _ellipsis) = typing.get_args(hint)
         return tuple(_coerce(v, item_hint, f"{where}[{i}]") for i, v in enumerate(value))
     if origin in (typing.Union, types.UnionType):
@@ -99,20 +101,20 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
 
 
 def from_mapping(cls: type[T], data: Mapping[str, Any], where: str) -> T:
-    """Build dataclass ``cls`` from ``data``; unknown, missing or mistyped keys raise ValueError."""
+    """Build dataclass ``cls`` from ``data``; unknown, missing or mistyped keys raise InputError."""
     if not dataclasses.is_dataclass(cls):
         raise TypeError(f"{cls!r} is not a dataclass")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ValueError(f"{where}: unknown parameter(s) {', '.join(unknown)}")
+        raise InputError(f"{where}: unknown parameter(s) {', '.join(unknown)}")
     kwargs: dict[str, Any] = {}
     for name, field in fields.items():
         if name in data:
             kwargs[name] = _coerce(data[name], hints[name], f"{where}.{name}")
         elif field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING:
-            raise ValueError(f"{where}: missing parameter {name}")
+            raise InputError(f"{where}: missing parameter {name}")
     return cls(**kwargs)
 
 
@@ -123,7 +125,7 @@ def load_params(cls: type[T], name: str, section: str | None = None, path: Path 
     where = str(file_path)
     if section is not None:
         if section not in data:
-            raise ValueError(f"{file_path}: missing section {section}")
+            raise InputError(f"{file_path}: missing section {section}")
         data = data[section]
         where = f"{file_path}:{section}"
     return from_mapping(cls, data, where)

@@ -38,7 +38,7 @@ class Listener:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        from tracked_ems.nodes.common import QOS_COMMAND
+        from tracked_ems.ros.topics import QOS_COMMAND
 
         if not rclpy.ok():
             rclpy.init(args=[])

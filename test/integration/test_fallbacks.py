@@ -18,7 +18,7 @@ MODE_MPC, MODE_RULE = 0, 1
 
 
 def test_predictor_killed_then_restarted(start_proc) -> None:  # type: ignore[no-untyped-def]
-    from tracked_ems.nodes.common import TOPIC_SETPOINT
+    from tracked_ems.ros.topics import TOPIC_SETPOINT
     from tracked_ems_msgs.msg import GensetSetpoint
 
     listener = Listener({TOPIC_SETPOINT: GensetSetpoint})
@@ -67,22 +67,22 @@ def test_stale_odometry_holds_then_ramps_to_safe_idle(start_proc) -> None:  # ty
     last safe setpoint is held, 3 periods later the setpoint ramps to safe idle."""
     from rclpy.clock import Clock
 
-    from tracked_ems.nodes import common, convert
+    from tracked_ems.ros import convert, topics
     from tracked_ems_msgs.msg import GensetSetpoint
 
     MODE_HOLD, MODE_SAFE_IDLE = 3, 4
-    listener = Listener({common.TOPIC_SETPOINT: GensetSetpoint})
+    listener = Listener({topics.TOPIC_SETPOINT: GensetSetpoint})
     try:
         cmd = node_cmd("ems")
         cmd[cmd.index("use_sim_time:=true")] = "use_sim_time:=false"
         start_proc(cmd, name="ems")
         node = listener.node
-        topics = (common.TOPIC_ODOM, common.TOPIC_BATTERY, common.TOPIC_GENSET_STATE, common.TOPIC_FORECAST)
-        pubs = {t: node.create_publisher(message_class_of(t), t, common.QOS_STATE if t != common.TOPIC_FORECAST
-                                         else common.QOS_COMMAND) for t in topics}
+        topics = (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_FORECAST)
+        pubs = {t: node.create_publisher(message_class_of(t), t, topics.QOS_STATE if t != topics.TOPIC_FORECAST
+                                         else topics.QOS_COMMAND) for t in topics}
         listener.wait(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, "the EMS subscribed")
         clock = Clock()
-        got = listener.msgs[common.TOPIC_SETPOINT]
+        got = listener.msgs[topics.TOPIC_SETPOINT]
         sent = {"t": -1e9}
 
         def feed(with_odom: bool) -> None:
@@ -92,11 +92,11 @@ def test_stale_odometry_holds_then_ramps_to_safe_idle(start_proc) -> None:  # ty
                 return
             sent["t"] = now
             if with_odom:
-                pubs[common.TOPIC_ODOM].publish(convert.odom_msg(now, 0.0, 0.0, 0.0, 3.0, 0.0, "map", "base_link"))
-            pubs[common.TOPIC_BATTERY].publish(convert.battery_msg(now, 0.7, 650.0, 5000.0, 96.0))
-            pubs[common.TOPIC_GENSET_STATE].publish(convert.genset_state_msg(
+                pubs[topics.TOPIC_ODOM].publish(convert.odom_msg(now, 0.0, 0.0, 0.0, 3.0, 0.0, "map", "base_link"))
+            pubs[topics.TOPIC_BATTERY].publish(convert.battery_msg(now, 0.7, 650.0, 5000.0, 96.0))
+            pubs[topics.TOPIC_GENSET_STATE].publish(convert.genset_state_msg(
                 convert.GensetSample(now, 2000.0, 100.0, 95.0, 3.0, 18000.0)))
-            pubs[common.TOPIC_FORECAST].publish(convert.forecast_msg(convert.ForecastSample(
+            pubs[topics.TOPIC_FORECAST].publish(convert.forecast_msg(convert.ForecastSample(
                 now, "test", 1.0, 3.0, np.full(5, 3.0), np.zeros(0))))
             listener.spin()
 
@@ -121,6 +121,6 @@ def test_stale_odometry_holds_then_ramps_to_safe_idle(start_proc) -> None:  # ty
 
 
 def message_class_of(topic: str):  # type: ignore[no-untyped-def]
-    from tracked_ems.bags.topics import GRAPH_TOPICS, message_class
+    from tracked_ems.ros.topics import GRAPH_TOPICS, message_class
 
     return message_class(GRAPH_TOPICS[topic])

@@ -32,7 +32,7 @@ class Graph:
         return [m for _, m in self.listener.msgs[topic] if m.header.frame_id != INJECTED]
 
     def setpoint_stamps(self) -> list[int]:
-        from tracked_ems.nodes.common import TOPIC_SETPOINT
+        from tracked_ems.ros.topics import TOPIC_SETPOINT
 
         return [m.header.stamp.sec for m in self.outputs(TOPIC_SETPOINT)]
 
@@ -41,7 +41,7 @@ class Graph:
 def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from tracked_ems.nodes.common import TOPIC_DIAGNOSTICS, TOPIC_FORECAST, TOPIC_PROFILE, TOPIC_SETPOINT
+    from tracked_ems.ros.topics import TOPIC_DIAGNOSTICS, TOPIC_FORECAST, TOPIC_PROFILE, TOPIC_SETPOINT
     from tracked_ems_msgs.msg import GensetSetpoint, SpeedProfile, VelocityForecast
 
     logs = tmp_path_factory.mktemp("robustness")
@@ -67,7 +67,7 @@ def bad_messages(now_s: float) -> dict[str, list[Any]]:
 
     from tracked_ems.ems.strategy import Decision, Mode
     from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
-    from tracked_ems.nodes import common, convert
+    from tracked_ems.ros import convert, topics
 
     def stamped(msg: Any, t: float = now_s) -> Any:
         msg.header.stamp = convert.time_msg(t)
@@ -107,41 +107,42 @@ def bad_messages(now_s: float) -> dict[str, list[Any]]:
     short_cloud = convert.path_attributes_msg(convert.PathAttributes(now_s, v_max_mps=np.ones(3)), INJECTED)
     short_cloud.data = short_cloud.data[:-4]
     return {
-        common.TOPIC_PATH: [stamped(PathMsg()), stamped(one_point),
+        topics.TOPIC_PATH: [stamped(PathMsg()), stamped(one_point),
                             stamped(convert.path_msg([0.0, math.nan, 2.0], [0.0, 0.0, 0.0], now_s, INJECTED))],
-        common.TOPIC_SPEED_LIMITS: [stamped(convert.path_attributes_msg(
+        topics.TOPIC_SPEED_LIMITS: [stamped(convert.path_attributes_msg(
             convert.PathAttributes(now_s, v_max_mps=np.array([1.0, -1.0])), INJECTED)), stamped(short_cloud)],
-        common.TOPIC_ODOM: [odom(v=math.nan), odom(v=-2.0), odom(x=math.inf), odom(t=1.0)],
-        common.TOPIC_BATTERY: [battery(1.5), battery(math.nan), battery(0.5, t=1.0)],
-        common.TOPIC_GENSET_STATE: [genset(math.nan), genset(-100.0)],
-        common.TOPIC_PROFILE: [profile(v_mps=[1.0, math.nan, 2.0]), profile(v_mps=[1.0, -1.0, 2.0]),
+        topics.TOPIC_ODOM: [odom(v=math.nan), odom(v=-2.0), odom(x=math.inf), odom(t=1.0)],
+        topics.TOPIC_BATTERY: [battery(1.5), battery(math.nan), battery(0.5, t=1.0)],
+        topics.TOPIC_GENSET_STATE: [genset(math.nan), genset(-100.0)],
+        topics.TOPIC_PROFILE: [profile(v_mps=[1.0, math.nan, 2.0]), profile(v_mps=[1.0, -1.0, 2.0]),
                                profile(t_s=[0.0, 1.0]), profile(v_mps=[], s_m=[], a_mps2=[], t_s=[], curvature_1pm=[])],
-        common.TOPIC_FORECAST: [forecast(v_mps=[1.0, math.nan]), forecast(v_mps=[]), forecast(valid=False),
+        topics.TOPIC_FORECAST: [forecast(v_mps=[1.0, math.nan]), forecast(v_mps=[]), forecast(valid=False),
                                 forecast(dt_s=0.0), forecast(t=1.0)],
-        common.TOPIC_SETPOINT: [setpoint(torque=math.nan), setpoint(mode=9)],
+        topics.TOPIC_SETPOINT: [setpoint(torque=math.nan), setpoint(mode=9)],
     }
 
 
 def message_class(topic: str) -> Any:
-    from tracked_ems.bags.topics import GRAPH_TOPICS
-    from tracked_ems.bags.topics import message_class as cls
+    from tracked_ems.ros.topics import GRAPH_TOPICS
+    from tracked_ems.ros.topics import message_class as cls
 
     return cls(GRAPH_TOPICS[topic])
 
 
 def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> None:
-    from tracked_ems.nodes import common
+    from tracked_ems.ros import topics
+    from tracked_ems.ros.node import WARN_THROTTLE_S
 
     node = graph.listener.node
     messages = bad_messages(float(graph.setpoint_stamps()[-1]))
-    qos = {common.TOPIC_PATH: common.QOS_LATCHED, common.TOPIC_SPEED_LIMITS: common.QOS_LATCHED}
-    pubs = {topic: node.create_publisher(message_class(topic), topic, qos.get(topic, common.QOS_STATE))
+    qos = {topics.TOPIC_PATH: topics.QOS_LATCHED, topics.TOPIC_SPEED_LIMITS: topics.QOS_LATCHED}
+    pubs = {topic: node.create_publisher(message_class(topic), topic, qos.get(topic, topics.QOS_STATE))
             for topic in messages}
-    reads = {"speed_planner": (common.TOPIC_PATH, common.TOPIC_SPEED_LIMITS, common.TOPIC_ODOM),
-             "velocity_predictor": (common.TOPIC_ODOM, common.TOPIC_PROFILE),
-             "ems": (common.TOPIC_ODOM, common.TOPIC_BATTERY, common.TOPIC_GENSET_STATE, common.TOPIC_PROFILE,
-                     common.TOPIC_FORECAST),
-             "plant_sim": (common.TOPIC_SETPOINT, common.TOPIC_PROFILE)}
+    reads = {"speed_planner": (topics.TOPIC_PATH, topics.TOPIC_SPEED_LIMITS, topics.TOPIC_ODOM),
+             "velocity_predictor": (topics.TOPIC_ODOM, topics.TOPIC_PROFILE),
+             "ems": (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_PROFILE,
+                     topics.TOPIC_FORECAST),
+             "plant_sim": (topics.TOPIC_SETPOINT, topics.TOPIC_PROFILE)}
     readers = {topic: sum(topic in topics for topics in reads.values()) for topic in messages}
     # every reader of a topic matched to the injector (one match is not enough: discovery is per pair)
     graph.listener.wait(lambda: all(p.get_subscription_count() >= readers[t] for t, p in pubs.items()), 20,
@@ -170,17 +171,17 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
         assert proc.alive(), f"{name} died:\n{proc.tail()}"
     stamps = graph.setpoint_stamps()
     assert stamps == sorted(stamps), "setpoint stamps went backwards"
-    assert_setpoints_inside_limits(graph.outputs(common.TOPIC_SETPOINT))
-    for msg in graph.outputs(common.TOPIC_FORECAST):
+    assert_setpoints_inside_limits(graph.outputs(topics.TOPIC_SETPOINT))
+    for msg in graph.outputs(topics.TOPIC_FORECAST):
         assert all(0.0 <= v <= 8.0 for v in msg.v_mps), msg.v_mps
-    for msg in graph.outputs(common.TOPIC_PROFILE):
+    for msg in graph.outputs(topics.TOPIC_PROFILE):
         assert all(0.0 <= v <= 8.0 + 1e-9 for v in msg.v_mps) and all(math.isfinite(v) for v in msg.v_mps)
     # each node warned about each bad input topic it reads, throttled (not once per message)
     graph.listener.wait(all_warned, 10, "a warning from every node about every bad topic it reads")
-    allowed = 2 + int(injected_s / common.WARN_THROTTLE_S)
-    for name, topics in reads.items():
+    allowed = 2 + int(injected_s / WARN_THROTTLE_S)
+    for name, read_topics in reads.items():
         log = graph.procs[name].output()
-        for topic in topics:
+        for topic in read_topics:
             sent = rounds * len(messages[topic])
             assert 1 <= warnings(name, topic) <= allowed, (
                 f"{name}: {warnings(name, topic)} warnings for {sent} bad {topic} messages in {injected_s:.1f} s")
@@ -241,7 +242,7 @@ def test_out_of_range_parameter_is_rejected_on_a_runtime_set(graph: Graph) -> No
 
 
 def test_every_node_publishes_diagnostics(graph: Graph) -> None:
-    from tracked_ems.nodes.common import TOPIC_DIAGNOSTICS
+    from tracked_ems.ros.topics import TOPIC_DIAGNOSTICS
 
     def statuses() -> dict[str, dict[str, str]]:
         return {st.name: {kv.key: kv.value for kv in st.values} for _, msg in graph.listener.msgs[TOPIC_DIAGNOSTICS]

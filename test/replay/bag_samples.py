@@ -10,7 +10,7 @@ from typing import Any
 
 from tracked_ems.bags.messages import new_message, serialize
 from tracked_ems.bags.recorder import BagWriter, WrittenBag
-from tracked_ems.bags.topics import GRAPH_TOPICS
+from tracked_ems.ros.topics import GRAPH_TOPICS
 
 NS = 1_000_000_000
 

@@ -37,7 +37,7 @@ MIN_EQUAL_FRACTION = 0.98
 
 
 def node_args(name: str) -> list[str]:
-    return ["-m", f"tracked_ems.nodes.{name}_node", "--ros-args", "-p", "use_sim_time:=true",
+    return ["-m", f"tracked_ems.ros.nodes.{name}_node", "--ros-args", "-p", "use_sim_time:=true",
             "--params-file", str(REPO_ROOT / "config" / f"{name}.yaml")]  # fmt: skip
 
 
@@ -73,7 +73,7 @@ def test_live_nodes_reproduce_the_recorded_setpoints(start_proc: Callable[..., P
         wait_for(lambda: sub.get_publisher_count() > 0, 60, what="the ems node's setpoint publisher",
                  step=lambda: executor.spin_once(timeout_sec=0.05))  # fmt: skip
         player = start_proc(
-            ["-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={BAG}", "-p", f"rate:={RATE}",
+            ["-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={BAG}", "-p", f"rate:={RATE}",
              "-p", f"end_offset_s:={WINDOW_S}", "-p", "wait_for_subscribers_s:=60.0",
              "-p", f"wait_for_nodes:=[{','.join(NODES)}]"],
             python=True, name="player",

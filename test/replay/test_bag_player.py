@@ -10,7 +10,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 
 from tracked_ems.bags.player import Playback, PlaybackOptions, TopicQos, header_stamp_ns
 from tracked_ems.bags.reader import BagReader
-from tracked_ems.bags.topics import REQUIRED_INPUT_TOPICS
+from tracked_ems.ros.topics import REQUIRED_INPUT_TOPICS
 
 pytestmark = pytest.mark.replay
 

@@ -16,7 +16,7 @@ from bag_samples import NS, write_input_bag
 from helpers import Proc
 
 from tracked_ems.bags.reader import BagReader
-from tracked_ems.bags.topics import CLOCK_TOPIC, REQUIRED_INPUT_TOPICS
+from tracked_ems.ros.topics import REQUIRED_INPUT_TOPICS, TOPIC_CLOCK
 
 pytestmark = [pytest.mark.integration, pytest.mark.replay]
 
@@ -43,16 +43,16 @@ def play_and_record(
     start_proc: Callable[..., Proc], bag: Path, out: Path, topics: tuple[str, ...] | None, *player_params: str
 ) -> Proc:
     """Play ``topics`` (None: the player's default) into a recorder of those topics + /clock."""
-    record = [*(topics or REQUIRED_INPUT_TOPICS), CLOCK_TOPIC]
+    record = [*(topics or REQUIRED_INPUT_TOPICS), TOPIC_CLOCK]
     rec = start_proc(
-        ["-m", "tracked_ems.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={out}",
+        ["-m", "tracked_ems.ros.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={out}",
          "-p", f"topics:=[{','.join(record)}]"],
         python=True, name="recorder",
     )  # fmt: skip
     rec.wait_for_output(r"recording to", timeout_s=30)
     chosen = ["-p", f"topics:=[{','.join(topics)}]"] if topics else []
     player = start_proc(
-        ["-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}", *chosen, *player_params],
+        ["-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}", *chosen, *player_params],
         python=True, name="player",
     )  # fmt: skip
     assert player.wait(timeout_s=60) == 0, player.tail()
@@ -82,7 +82,7 @@ def test_plays_every_input_message_at_the_rate(
     assert timing, player.tail()
     assert float(timing[2]) >= float(timing[1]) / RATE * 0.999
 
-    clock = [msg.clock.sec * NS + msg.clock.nanosec for _, _, msg in replayed.messages([CLOCK_TOPIC])]
+    clock = [msg.clock.sec * NS + msg.clock.nanosec for _, _, msg in replayed.messages([TOPIC_CLOCK])]
     assert clock == sorted(set(clock)), "/clock must increase"
     assert clock[0] >= original.start_ns and clock[-1] == original.end_ns
     times = {m.time_ns for m in original.raw_messages(list(REQUIRED_INPUT_TOPICS))}
@@ -96,7 +96,7 @@ def test_topic_selection_and_window(
     params = ["-p", "rate:=50.0", "-p", "start_offset_s:=2.0", "-p", "end_offset_s:=4.0"]
     play_and_record(start_proc, source_bag, out, ("/vehicle/battery",), *params)
     replayed = BagReader(out)
-    assert set(replayed.topics) == {"/vehicle/battery", CLOCK_TOPIC}
+    assert set(replayed.topics) == {"/vehicle/battery", TOPIC_CLOCK}
     stamps = [
         m.header.stamp.sec * NS + m.header.stamp.nanosec
         for _, _, m in replayed.messages(["/vehicle/battery"])
@@ -112,13 +112,13 @@ def test_a_stalled_player_keeps_the_spacing_or_catches_up(
     stall goes out 50 ms apart as recorded; with keep_spacing false it catches up in a burst."""
     out = tmp_path / "stalled"
     rec = start_proc(
-        ["-m", "tracked_ems.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={out}",
+        ["-m", "tracked_ems.ros.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={out}",
          "-p", "topics:=[/vehicle/odom]"],
         python=True, name="recorder",
     )  # fmt: skip
     rec.wait_for_output(r"recording to", timeout_s=30)
     player = start_proc(
-        ["-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={source_bag}",
+        ["-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={source_bag}",
          "-p", "topics:=[/vehicle/odom]", "-p", "end_offset_s:=3.0", "-p", "clock:=false",
          "-p", f"keep_spacing:={str(keep_spacing).lower()}"],
         python=True, name="player",
@@ -150,7 +150,7 @@ def test_bad_bag_exits_2_with_one_line(start_proc: Callable[..., Proc], tmp_path
     junk = tmp_path / "junk.mcap"
     junk.write_text("not a bag\n")
     player = start_proc(
-        ["-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={junk}"], python=True
+        ["-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={junk}"], python=True
     )
     assert player.wait(timeout_s=30) == 2
     lines = [line for line in player.output().splitlines() if "error" in line]

@@ -13,7 +13,7 @@ from bag_samples import NS, battery, input_messages, odom, write_bag, write_inpu
 
 from tracked_ems.bags.reader import MAGIC, BagReader, read_messages
 from tracked_ems.bags.recorder import BagWriter
-from tracked_ems.bags.topics import GRAPH_TOPICS, REQUIRED_INPUT_TOPICS
+from tracked_ems.ros.topics import GRAPH_TOPICS, REQUIRED_INPUT_TOPICS
 
 pytestmark = pytest.mark.replay
 

@@ -33,7 +33,7 @@ def recorder_args(bag: Path, *extra: str) -> list[str]:
     topics = "[" + ",".join(TOPICS) + "]"
     return [
         "-m",
-        "tracked_ems.nodes.bag_recorder_node",
+        "tracked_ems.ros.nodes.bag_recorder_node",
         "--ros-args",
         "-p",
         f"output:={bag}",

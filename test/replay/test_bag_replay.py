@@ -17,7 +17,7 @@ from helpers import REPO_ROOT, process_env
 
 from tracked_ems.bags.reader import BagReader
 from tracked_ems.bags.recorder import BagWriter
-from tracked_ems.bags.topics import GRAPH_TOPICS
+from tracked_ems.ros.topics import GRAPH_TOPICS
 
 pytestmark = pytest.mark.replay
 

@@ -24,7 +24,8 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import try_shutdown
 
-from tracked_ems.bags.topics import message_class
+from tracked_ems.errors import InputError
+from tracked_ems.ros.topics import message_class
 
 # Topic suffix -> type: the graph's high-rate inputs plus one of our own messages.
 LOAD_TOPICS: dict[str, str] = {
@@ -39,7 +40,7 @@ PUBLISHER_DEPTH = 5000  # history per publisher: a slow reader is caught up, not
 def seq_of(frame_id: str) -> int:
     """The sequence number a load message carries (``seq-<k>``)."""
     if not frame_id.startswith("seq-"):
-        raise ValueError(f"not a load message frame_id: {frame_id!r}")
+        raise InputError(f"not a load message frame_id: {frame_id!r}")
     return int(frame_id[4:])
 
 

@@ -10,6 +10,7 @@ import numpy as np
 from rosbags.typesys.store import Typestore
 
 from tracked_ems.bags.typestore import typestore
+from tracked_ems.errors import InputError
 
 _BASE_NUMPY = {
     "bool": np.bool_,
@@ -33,11 +34,11 @@ def new_message(msgtype: str, store: Typestore | None = None, **fields: Any) -> 
     """A ``msgtype`` message with defaults for every field not in ``fields``."""
     st = typestore() if store is None else store
     if msgtype not in st.fielddefs:
-        raise ValueError(f"unknown message type {msgtype!r}")
+        raise InputError(f"unknown message type {msgtype!r}")
     known = {name for name, _ in st.fielddefs[msgtype][1]}
     unknown = sorted(set(fields) - known)
     if unknown:
-        raise ValueError(f"{msgtype} has no field {', '.join(unknown)}")
+        raise InputError(f"{msgtype} has no field {', '.join(unknown)}")
     values = {
         name: fields[name] if name in fields else _default(st, desc)
         for name, desc in st.fielddefs[msgtype][1]

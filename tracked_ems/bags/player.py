@@ -1,6 +1,6 @@
 """Bag playback without ROS: which stored messages to publish and when.
 
-The player node (:mod:`tracked_ems.nodes.bag_player_node`) publishes what
+The player node (:mod:`tracked_ems.ros.nodes.bag_player_node`) publishes what
 :meth:`Playback.messages` yields at :meth:`Playback.due_s` seconds of wall time after it
 started, and ``/clock`` at :meth:`Playback.bag_time_ns`; here is only the arithmetic and
 the checks, so it is tested without DDS. Bag time is the recorded log time (sim time
@@ -18,8 +18,9 @@ from dataclasses import dataclass
 from rosbags.interfaces import Qos, QosDurability, QosReliability
 
 from tracked_ems.bags.reader import BagReader, RawMessage
-from tracked_ems.bags.topics import GRAPH_TOPICS, INPUT_TOPICS, LATCHED_TOPICS, OPTIONAL_INPUT_TOPICS
 from tracked_ems.bags.typestore import typestore
+from tracked_ems.errors import InputError
+from tracked_ems.ros.topics import GRAPH_TOPICS, INPUT_TOPICS, LATCHED_TOPICS, OPTIONAL_INPUT_TOPICS
 
 NS_PER_S = 1_000_000_000
 
@@ -37,15 +38,15 @@ class PlaybackOptions:
 
     def __post_init__(self) -> None:
         if not self.rate > 0:
-            raise ValueError(f"playback rate must be > 0, got {self.rate}")
+            raise InputError(f"playback rate must be > 0, got {self.rate}")
         if not self.start_offset_s >= 0:
-            raise ValueError(f"start offset must be >= 0 s, got {self.start_offset_s}")
+            raise InputError(f"start offset must be >= 0 s, got {self.start_offset_s}")
         if self.end_offset_s is not None and not self.end_offset_s > self.start_offset_s:
-            raise ValueError(
+            raise InputError(
                 f"end offset {self.end_offset_s} s must be after the start offset {self.start_offset_s} s"
             )
         if not self.topics:
-            raise ValueError("no topics to play")
+            raise InputError("no topics to play")
 
 
 @dataclass(frozen=True)
@@ -94,18 +95,18 @@ class Playback:
         self.topics = tuple(t for t in options.topics if t in topics or t not in OPTIONAL_INPUT_TOPICS)
         missing = [t for t in self.topics if t not in topics]
         if missing:
-            raise ValueError(
+            raise InputError(
                 f"{reader.path}: no topic {', '.join(missing)} in the bag (has {', '.join(sorted(topics))})"
             )
         if reader.message_count == 0:
-            raise ValueError(f"{reader.path}: bag has no messages")
+            raise InputError(f"{reader.path}: bag has no messages")
         self.start_ns = reader.start_ns + round(options.start_offset_s * NS_PER_S)
         self.end_ns = reader.end_ns + 1
         if options.end_offset_s is not None:
             self.end_ns = min(self.end_ns, reader.start_ns + round(options.end_offset_s * NS_PER_S))
         if self.start_ns >= self.end_ns:
             span = (reader.end_ns - reader.start_ns) / NS_PER_S
-            raise ValueError(f"start offset {options.start_offset_s} s is past the bag's end ({span:.3f} s)")
+            raise InputError(f"start offset {options.start_offset_s} s is past the bag's end ({span:.3f} s)")
         self.types = {t: topics[t].msgtype for t in self.topics}
         self.qos = {t: TopicQos.from_recorded(t, topics[t].offered_qos) for t in self.topics}
 

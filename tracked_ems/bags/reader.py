@@ -39,6 +39,7 @@ from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_
 from rosbags.typesys.store import Typestore
 
 from tracked_ems.bags.typestore import build_typestore, typestore
+from tracked_ems.errors import InputError
 
 if sys.version_info >= (3, 14):
     from compression import zstd
@@ -193,7 +194,7 @@ class McapFile:
             try:
                 msg = decoders[raw.topic].deserialize_cdr(raw.data, raw.msgtype)
             except Exception as exc:  # rosbags raises assorted errors on bad CDR
-                raise ValueError(
+                raise InputError(
                     f"{self.path}: topic {raw.topic}, message {n} at t = {raw.time_ns / 1e9:.3f} s: "
                     f"cannot decode as {raw.msgtype} ({type(exc).__name__}: {exc})"
                 ) from None
@@ -220,21 +221,21 @@ class McapFile:
         schema = self._index.schemas.get(channel.schema_id)
         where = f"{self.path}: topic {channel.topic}"
         if channel.message_encoding != "cdr":
-            raise ValueError(f"{where}: message encoding {channel.message_encoding!r} is not cdr")
+            raise InputError(f"{where}: message encoding {channel.message_encoding!r} is not cdr")
         shared = typestore()
         msgtype = schema.name if schema is not None else ""
         defined = _parse_schema(schema, where) if schema is not None and schema.data else {}
         if not defined:
             if msgtype not in shared.fielddefs:
                 name = msgtype or "(none)"
-                raise ValueError(
+                raise InputError(
                     f"{where}: unknown message type {name} (not in the typestore, no schema in the bag)"
                 )
             store = shared
         else:
             differing = _differing_types(shared, defined, where)
             if differing:
-                raise ValueError(
+                raise InputError(
                     f"{where}: the bag's definition of {', '.join(differing)} differs from this version's "
                     "(recorded with other message definitions)"
                 )
@@ -246,7 +247,7 @@ class McapFile:
                 try:
                     store.register(defined)
                 except Exception as exc:  # rosbags TypesysError: clashing definitions in one bag
-                    raise ValueError(f"{where}: cannot register its schema ({exc})") from None
+                    raise InputError(f"{where}: cannot register its schema ({exc})") from None
         self._stores[cid] = store
         return store
 
@@ -305,15 +306,15 @@ class BagReader:
         is present with that type and at least one message."""
         if self.message_count == 0:
             note = f" ({self.truncation.reason})" if self.truncation else ""
-            raise ValueError(f"{self.path}: bag has no messages{note}")
+            raise InputError(f"{self.path}: bag has no messages{note}")
         topics = self.topics
         missing = [t for t in expected if t not in topics or topics[t].message_count == 0]
         if missing:
             have = ", ".join(sorted(topics)) or "none"
-            raise ValueError(f"{self.path}: missing required topics {', '.join(missing)} (bag has: {have})")
+            raise InputError(f"{self.path}: missing required topics {', '.join(missing)} (bag has: {have})")
         for topic, msgtype in expected.items():
             if topics[topic].msgtype != msgtype:
-                raise ValueError(
+                raise InputError(
                     f"{self.path}: topic {topic} has type {topics[topic].msgtype}, expected {msgtype}"
                 )
 
@@ -342,7 +343,7 @@ class BagReader:
         if topics is not None:
             unknown = sorted(set(topics) - set(self.topics))
             if unknown:
-                raise ValueError(f"{self.path}: no topic {', '.join(unknown)} in the bag")
+                raise InputError(f"{self.path}: no topic {', '.join(unknown)} in the bag")
         for part in self.files:
             if topics is None:
                 yield part, None
@@ -355,7 +356,7 @@ class BagReader:
 # ---------------------------------------------------------------------- locating
 def _locate_mcaps(path: Path) -> list[Path]:
     if not path.exists():
-        raise ValueError(f"{path}: no such file or folder")
+        raise InputError(f"{path}: no such file or folder")
     if path.is_file() and path.name == "metadata.yaml":
         path = path.parent
     if path.is_file():
@@ -367,8 +368,8 @@ def _locate_mcaps(path: Path) -> list[Path]:
     if len(found) == 1:
         return found
     if not found:
-        raise ValueError(f"{path}: not a bag (no metadata.yaml and no .mcap file)")
-    raise ValueError(f"{path}: several .mcap files and no metadata.yaml; pass one file")
+        raise InputError(f"{path}: not a bag (no metadata.yaml and no .mcap file)")
+    raise InputError(f"{path}: several .mcap files and no metadata.yaml; pass one file")
 
 
 def _mcaps_from_metadata(meta: Path) -> list[Path]:
@@ -378,18 +379,18 @@ def _mcaps_from_metadata(meta: Path) -> list[Path]:
         files = [str(p) for p in info.get("relative_file_paths", [])]
         compression = str(info.get("compression_mode", "") or "")
     except (yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:
-        raise ValueError(f"{meta}: not a rosbag2 metadata file ({type(exc).__name__})") from None
+        raise InputError(f"{meta}: not a rosbag2 metadata file ({type(exc).__name__})") from None
     if storage != "mcap":
-        raise ValueError(
+        raise InputError(
             f"{meta}: storage {storage!r} is not supported, only MCAP (ros2 bag convert can convert)"
         )
     if compression.lower() == "file":
-        raise ValueError(f"{meta}: file-compressed bags are not supported; decompress the .mcap first")
+        raise InputError(f"{meta}: file-compressed bags are not supported; decompress the .mcap first")
     if not files:
-        raise ValueError(f"{meta}: lists no storage files")
+        raise InputError(f"{meta}: lists no storage files")
     missing = [f for f in files if not (meta.parent / f).is_file()]
     if missing:
-        raise ValueError(f"{meta}: lists {', '.join(missing)}, which {'is' if len(missing) == 1 else 'are'} missing")
+        raise InputError(f"{meta}: lists {', '.join(missing)}, which {'is' if len(missing) == 1 else 'are'} missing")
     return [meta.parent / f for f in files]
 
 
@@ -397,18 +398,18 @@ def _check_header(f: IO[bytes], path: Path, total: int) -> int:
     """Validate magic and header record; return where the data section starts."""
     head = f.read(len(SQLITE_MAGIC))
     if not head:
-        raise ValueError(f"{path}: empty file, not a bag")
+        raise InputError(f"{path}: empty file, not a bag")
     if head.startswith(SQLITE_MAGIC):
-        raise ValueError(f"{path}: a SQLite rosbag2 file; only MCAP bags are supported")
+        raise InputError(f"{path}: a SQLite rosbag2 file; only MCAP bags are supported")
     if not head.startswith(MAGIC):
-        raise ValueError(f"{path}: not an MCAP file (starts with {head[:8]!r})")
+        raise InputError(f"{path}: not an MCAP file (starts with {head[:8]!r})")
     f.seek(len(MAGIC))
     raw = f.read(_RECORD_HEAD.size)
     if len(raw) < _RECORD_HEAD.size:
-        raise ValueError(f"{path}: MCAP file cut before its header record ({total} bytes)")
+        raise InputError(f"{path}: MCAP file cut before its header record ({total} bytes)")
     opcode, length = _RECORD_HEAD.unpack(raw)
     if opcode != OP_HEADER or len(MAGIC) + _RECORD_HEAD.size + length > total:
-        raise ValueError(f"{path}: MCAP header record missing or cut")
+        raise InputError(f"{path}: MCAP header record missing or cut")
     f.seek(length, 1)
     return f.tell()
 
@@ -569,9 +570,9 @@ def _decompress(data: bytes, compression: str, size: int) -> bytes:
     elif compression == "lz4":
         raw = lz4_decompress(data)
     else:
-        raise ValueError(f"unsupported chunk compression {compression!r}")
+        raise InputError(f"unsupported chunk compression {compression!r}")
     if len(raw) != size:
-        raise ValueError(f"chunk decompressed to {len(raw)} bytes, header says {size}")
+        raise InputError(f"chunk decompressed to {len(raw)} bytes, header says {size}")
     return bytes(raw)
 
 
@@ -590,10 +591,10 @@ def _parse_schema(schema: Schema, where: str) -> dict[str, Any]:
                 types.update(get_types_from_idl(part.split("\n", 1)[1] if part.startswith("IDL: ") else part))
             return types
     except Exception as exc:  # rosbags parse errors
-        raise ValueError(
+        raise InputError(
             f"{where}: cannot parse its {schema.encoding} schema of {schema.name} ({exc})"
         ) from None
-    raise ValueError(f"{where}: schema encoding {schema.encoding!r} of {schema.name} is not ros2msg/ros2idl")
+    raise InputError(f"{where}: schema encoding {schema.encoding!r} of {schema.name} is not ros2msg/ros2idl")
 
 
 def _differing_types(shared: Typestore, defined: Mapping[str, Any], where: str) -> list[str]:
@@ -605,7 +606,7 @@ def _differing_types(shared: Typestore, defined: Mapping[str, Any], where: str) 
     try:
         probe.register(dict(defined))
     except Exception as exc:  # rosbags TypesysError / codegen errors on an incomplete schema
-        raise ValueError(f"{where}: its schema does not define a complete type ({exc})") from None
+        raise InputError(f"{where}: its schema does not define a complete type ({exc})") from None
 
     def fields(store: Typestore, name: str) -> list[tuple[str, Any]]:
         return [(n.lower(), t) for n, t in store.fielddefs[name][1]]

@@ -43,7 +43,7 @@ def record(
     rec_log = log_dir / "bag_recorder.log"
     with rec_log.open("wb") as log:
         rec = subprocess.Popen(
-            [sys.executable, "-m", "tracked_ems.nodes.bag_recorder_node", "--ros-args", "-p", "use_sim_time:=true",
+            [sys.executable, "-m", "tracked_ems.ros.nodes.bag_recorder_node", "--ros-args", "-p", "use_sim_time:=true",
              "-p", f"output:={out}", "-p", f"exclude_topics:=[{','.join(EXCLUDED)}]"],
             stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
         )  # fmt: skip

@@ -23,6 +23,7 @@ from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
 from tracked_ems.bags.typestore import msgdef, type_hash
+from tracked_ems.errors import InputError
 
 BAG_VERSION: Final[Literal[9]] = 9  # rosbag2 metadata version of Jazzy
 
@@ -52,14 +53,14 @@ class BagWriter:
     def __init__(self, path: str | Path, *, custom_data: Mapping[str, str] | None = None) -> None:
         self.path = Path(path)
         if self.path.exists():
-            raise ValueError(f"{self.path}: bag output folder exists already; choose a new one")
+            raise InputError(f"{self.path}: bag output folder exists already; choose a new one")
         self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, value)
         try:
             self._writer.open()
         except (WriterError, OSError) as exc:
-            raise ValueError(f"{self.path}: cannot create bag: {exc}") from exc
+            raise InputError(f"{self.path}: cannot create bag: {exc}") from exc
         self._connections: dict[str, Connection] = {}
         self._counts: dict[str, int] = {}
         self._start_ns = 2**63 - 1
@@ -82,11 +83,11 @@ class BagWriter:
     def add_topic(self, topic: str, msgtype: str, *, offered_qos: Sequence[Qos] = ()) -> None:
         """Register ``topic`` with its type (``pkg/msg/Name``) and the publishers' QoS."""
         if self._closed is not None:
-            raise ValueError(f"{self.path}: bag is closed; cannot add {topic}")
+            raise InputError(f"{self.path}: bag is closed; cannot add {topic}")
         if topic in self._connections:
             have = self._connections[topic].msgtype
             if have != msgtype:
-                raise ValueError(f"topic {topic}: already recorded as {have}, cannot add it as {msgtype}")
+                raise InputError(f"topic {topic}: already recorded as {have}, cannot add it as {msgtype}")
             return
         self._connections[topic] = self._writer.add_connection(
             topic,
@@ -101,9 +102,9 @@ class BagWriter:
         """Append one serialized (CDR) message of ``topic`` stamped ``time_ns``."""
         connection = self._connections.get(topic)
         if connection is None:
-            raise ValueError(f"topic {topic}: not added to the bag (call add_topic first)")
+            raise InputError(f"topic {topic}: not added to the bag (call add_topic first)")
         if time_ns < 0:
-            raise ValueError(f"topic {topic}: negative timestamp {time_ns} ns")
+            raise InputError(f"topic {topic}: negative timestamp {time_ns} ns")
         self._writer.write(connection, time_ns, data)
         self._counts[topic] += 1
         self._start_ns = min(self._start_ns, time_ns)

@@ -2,7 +2,7 @@
 on a bag's recorded inputs, much faster than real time, and what the EMS would have sent
 is compared with the setpoints recorded in the bag.
 
-Headless means the node classes of ``tracked_ems.nodes`` themselves (so every callback,
+Headless means the node classes of ``tracked_ems.ros.nodes`` themselves (so every callback,
 conversion, fallback and parameter is the live one), with ``publish`` captured instead of
 sent and DDS discovery off: nothing reaches a network, no timer ever fires (nothing
 spins), and the bag's messages are handed to the nodes' subscription callbacks in the
@@ -32,12 +32,13 @@ from typing import Any
 import numpy as np
 
 from tracked_ems.bags.reader import BagReader, RawMessage
-from tracked_ems.bags.topics import (
-    DECISION_TOPIC,
+from tracked_ems.errors import InputError
+from tracked_ems.ros.topics import (
     GRAPH_TOPICS,
     INPUT_TOPICS,
     REQUIRED_INPUT_TOPICS,
-    SETPOINT_TOPIC,
+    TOPIC_DECISION,
+    TOPIC_SETPOINT,
     message_class,
 )
 
@@ -58,7 +59,7 @@ class Tolerance:
         for name in SETPOINT_FIELDS:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"tolerance {name} must be finite and >= 0, got {value!r}")
+                raise InputError(f"tolerance {name} must be finite and >= 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -136,9 +137,9 @@ class HeadlessGraph:
         from rclpy.signals import SignalHandlerOptions
         from rclpy.utilities import ok, try_shutdown
 
-        from tracked_ems.nodes.ems_node import EmsNode
-        from tracked_ems.nodes.speed_planner_node import SpeedPlannerNode
-        from tracked_ems.nodes.velocity_predictor_node import VelocityPredictorNode
+        from tracked_ems.ros.nodes.ems_node import EmsNode
+        from tracked_ems.ros.nodes.speed_planner_node import SpeedPlannerNode
+        from tracked_ems.ros.nodes.velocity_predictor_node import VelocityPredictorNode
 
         if ok():
             raise RuntimeError("HeadlessGraph needs rclpy's default context for itself (already initialised)")
@@ -157,13 +158,13 @@ class HeadlessGraph:
                           (SpeedPlannerNode, VelocityPredictorNode, EmsNode)]  # fmt: skip
         except ParameterException as exc:  # a --set value out of range or of the wrong type
             try_shutdown()
-            raise ValueError(str(exc)) from None
+            raise InputError(str(exc)) from None
         except Exception:
             try_shutdown()
             raise
         try:
             _check_overrides(ros_args, self.nodes)
-        except ValueError:
+        except InputError:
             try_shutdown()
             raise
         torch = sys.modules.get("torch")
@@ -208,16 +209,16 @@ class HeadlessGraph:
 
 def _check_overrides(ros_args: Sequence[str], nodes: Sequence[Any]) -> None:
     """Every ``-p node:param:=value`` names one of ``nodes`` and a parameter it declares."""
-    from tracked_ems.nodes.common import undeclared_overrides
+    from tracked_ems.ros.node import undeclared_overrides
 
     by_name = {node.get_name(): node for node in nodes}
     for flag, item in zip(ros_args, ros_args[1:]):
         target = item.split(":=", 1)[0].rpartition(":")[0] if flag == "-p" else ""
         if target and target not in by_name:
-            raise ValueError(f"{item}: no node {target} in the replay (nodes: {', '.join(sorted(by_name))})")
+            raise InputError(f"{item}: no node {target} in the replay (nodes: {', '.join(sorted(by_name))})")
     for name, node in by_name.items():
         if ignored := undeclared_overrides(node):
-            raise ValueError(f"{name} has no parameter {', '.join(ignored)}")
+            raise InputError(f"{name} has no parameter {', '.join(ignored)}")
 
 
 # ---------------------------------------------------------------------- replay
@@ -245,11 +246,11 @@ def replay_bag(
         required[PATH_TOPIC] = GRAPH_TOPICS[PATH_TOPIC]
     reader.require(required)
     if compare:
-        reader.require({SETPOINT_TOPIC: GRAPH_TOPICS[SETPOINT_TOPIC]})
+        reader.require({TOPIC_SETPOINT: GRAPH_TOPICS[TOPIC_SETPOINT]})
     inputs = replay_inputs(reader)
     for topic in inputs:
         if reader.topics[topic].msgtype != GRAPH_TOPICS[topic]:
-            raise ValueError(
+            raise InputError(
                 f"{path}: topic {topic} has type {reader.topics[topic].msgtype}, expected {GRAPH_TOPICS[topic]}"
             )
     classes = {t: message_class(GRAPH_TOPICS[t]) for t in inputs}
@@ -263,7 +264,7 @@ def replay_bag(
             counts[raw.topic] += 1
         loop_wall = time.perf_counter() - loop_started
         setpoints, decisions = _first_per_stamp(
-            graph.outputs.get(SETPOINT_TOPIC, []), graph.outputs.get(DECISION_TOPIC, [])
+            graph.outputs.get(TOPIC_SETPOINT, []), graph.outputs.get(TOPIC_DECISION, [])
         )
         warnings = graph.warnings()
     result = ReplayResult(
@@ -278,7 +279,7 @@ def replay_bag(
         warnings=warnings,
     )
     if compare:
-        recorded = recorded_setpoints(reader.raw_messages([SETPOINT_TOPIC]))
+        recorded = recorded_setpoints(reader.raw_messages([TOPIC_SETPOINT]))
         result.comparison = compare_setpoints(recorded, setpoints, tolerance or Tolerance())
     result.wall_s = time.perf_counter() - started
     return result
@@ -317,7 +318,7 @@ def recorded_setpoints(messages: Iterable[RawMessage]) -> list[Setpoint]:
     """The bag's /ems/genset_setpoint, once per stamp (first kept)."""
     from rclpy.serialization import deserialize_message
 
-    cls = message_class(GRAPH_TOPICS[SETPOINT_TOPIC])
+    cls = message_class(GRAPH_TOPICS[TOPIC_SETPOINT])
     return _first_per_stamp((deserialize_message(m.data, cls) for m in messages), ())[0]
 
 

@@ -23,6 +23,8 @@ from pathlib import Path
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from tracked_ems.errors import InputError
+
 MSG_PACKAGE = "tracked_ems_msgs"
 MSG_DIR_ENV = "TRACKED_EMS_MSG_DIR"
 BASE_STORE = Stores.ROS2_JAZZY
@@ -68,7 +70,7 @@ def build_typestore(msg_dir: Path | None = None) -> Typestore:
         try:
             types.update(get_types_from_msg(path.read_text(encoding="utf-8"), typename))
         except Exception as exc:  # rosbags raises its own parse errors
-            raise ValueError(f"{path}: cannot parse message definition: {exc}") from exc
+            raise InputError(f"{path}: cannot parse message definition: {exc}") from exc
     store.register(types)
     return store
 
@@ -90,7 +92,7 @@ def msgdef(typename: str) -> str:
     """ROS 2 message definition text of ``typename`` with its dependencies appended
     (the ``ros2msg`` schema encoding of MCAP / rosbag2), for any type in the store."""
     if typename not in typestore().fielddefs:
-        raise ValueError(f"unknown message type {typename!r} (not in the Jazzy store nor {MSG_PACKAGE})")
+        raise InputError(f"unknown message type {typename!r} (not in the Jazzy store nor {MSG_PACKAGE})")
     text, _md5 = typestore().generate_msgdef(typename, ros_version=2)
     return text
 
@@ -103,5 +105,5 @@ def msgdefs() -> dict[str, str]:
 def type_hash(typename: str) -> str:
     """ROS 2 type description hash (``RIHS01_<hex>``), as rosbag2 metadata records it."""
     if typename not in typestore().fielddefs:
-        raise ValueError(f"unknown message type {typename!r}")
+        raise InputError(f"unknown message type {typename!r}")
     return typestore().hash_rihs01(typename)

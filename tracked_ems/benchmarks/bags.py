@@ -51,7 +51,7 @@ def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, 
     topics = "[" + ",".join(load_topics("/load")) + "]"
     rec_log = (workdir / f"{bag.name}.recorder.log").open("wb")
     rec = subprocess.Popen(
-        [sys.executable, "-m", "tracked_ems.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={bag}",
+        [sys.executable, "-m", "tracked_ems.ros.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={bag}",
          "-p", f"topics:={topics}"],
         stdout=rec_log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
     )  # fmt: skip
@@ -165,14 +165,14 @@ def live_replay(bag: Path, window_s: float, rate: float, workdir: Path) -> dict[
         for name in nodes:
             log = (workdir / f"{name}.log").open("wb")
             procs.append(subprocess.Popen(
-                [sys.executable, "-m", f"tracked_ems.nodes.{name}_node", "--ros-args", "-p", "use_sim_time:=true",
+                [sys.executable, "-m", f"tracked_ems.ros.nodes.{name}_node", "--ros-args", "-p", "use_sim_time:=true",
                  "--params-file", str(root / "config" / f"{name}.yaml")],
                 stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True))  # fmt: skip
         matched_by = time.monotonic() + 60.0  # the player waits for the nodes; the probe must hear the EMS too
         while setpoints_sub.get_publisher_count() == 0 and time.monotonic() < matched_by:
             executor.spin_once(timeout_sec=0.02)
         player = subprocess.Popen(
-            [sys.executable, "-m", "tracked_ems.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}",
+            [sys.executable, "-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}",
              "-p", f"rate:={rate}", "-p", f"end_offset_s:={window_s}", "-p", "wait_for_subscribers_s:=60.0",
              "-p", f"wait_for_nodes:=[{','.join(nodes)}]"],
             stdout=(workdir / "player.log").open("wb"), stderr=subprocess.STDOUT, env=env, start_new_session=True,

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PREDICTOR_NAMES, load_predictor_params
 from tracked_ems.prediction.registry import load_predictor, shipped_weights_dir
@@ -44,7 +45,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         folder = shipped_weights_dir()
         sample, _ = load_sample(folder)
         if sample.plan_mps is None:
-            raise ValueError(f"{folder}: the validation sample has no plan")
+            raise InputError(f"{folder}: the validation sample has no plan")
         history, plan = sample.history_mps, sample.plan_mps
         repeats = 300 if quick else 3000
         models = {name: load_predictor(name, params) for name in PREDICTOR_NAMES}

@@ -11,6 +11,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from tracked_ems.errors import InputError
+
 COMMANDS = ("simulate", "model", "evaluate", "bench", "derive-maps", "make-scenarios", "train", "predict-eval", "plan",
             "replay")
 
@@ -27,7 +29,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         result = args.func(args)
-    except (ValueError, OSError) as exc:
+    except (InputError, OSError) as exc:
         print(f"tracked-ems {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from tracked_ems.errors import InputError
+
 _OVERRIDES = (
     ("--v-max", "v_max_mps", "global speed limit, m/s"),
     ("--a-lat-max", "a_lat_max_mps2", "lateral acceleration limit, m/s^2"),
@@ -57,12 +59,12 @@ def run(args: argparse.Namespace) -> int:
         overrides["jerk_limit"] = args.jerk_limit
     for field, value in overrides.items():
         if isinstance(value, float) and not np.isfinite(value):
-            raise ValueError(f"--{field}: must be finite, got {value}")
+            raise InputError(f"--{field}: must be finite, got {value}")
     params = dataclasses.replace(params, **overrides)  # __post_init__ checks the values
 
     scenario = load_scenario(args.path)
     if not isinstance(scenario, PathScenario):
-        raise ValueError(f"{args.path}: a speed trace, not a path (needs x_m,y_m columns)")
+        raise InputError(f"{args.path}: a speed trace, not a path (needs x_m,y_m columns)")
     started = time.perf_counter()
     geometry = path_geometry(scenario.x_m, scenario.y_m, noise_m=params.path_noise_m,
                              min_segment_m=params.min_segment_m)

@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tracked_ems.errors import InputError
+
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
@@ -54,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     dataset = DatasetParams()
     variants = dataset.eval_variants if args.variants is None else args.variants
     if variants < 1 or args.workers < 1:
-        raise ValueError("--variants and --workers must be >= 1")
+        raise InputError("--variants and --workers must be >= 1")
     if args.test_paths:
         files = list(args.test_paths)
         label = "given"

@@ -14,6 +14,8 @@ import argparse
 import sys
 from typing import Any
 
+from tracked_ems.errors import InputError
+
 EXIT_DIFFERENT = 1
 EXIT_TRUNCATED = 3
 
@@ -46,7 +48,7 @@ def ros_args_from_sets(sets: list[str]) -> list[str]:
     for item in sets:
         node, sep, assignment = item.partition(":")
         if not node or not sep or ":=" not in assignment or assignment.startswith(":="):
-            raise ValueError(f"--set {item!r}: expected NODE:PARAM:=VALUE")
+            raise InputError(f"--set {item!r}: expected NODE:PARAM:=VALUE")
         out += ["-p", item]
     return out
 

@@ -7,6 +7,8 @@ import math
 import time
 from typing import Any
 
+from tracked_ems.errors import InputError
+
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
@@ -43,14 +45,14 @@ def run(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     if args.predictor not in (*PREDICTOR_NAMES, ORACLE):
-        raise ValueError(
+        raise InputError(
             f"unknown predictor {args.predictor!r}, expected one of {', '.join((*PREDICTOR_NAMES, ORACLE))}"
         )
     dt_s = 1.0
     horizon_steps = None
     if args.horizon is not None:
         if not args.horizon >= dt_s:
-            raise ValueError(f"--horizon must be >= {dt_s} s, got {args.horizon}")
+            raise InputError(f"--horizon must be >= {dt_s} s, got {args.horizon}")
         horizon_steps = int(math.ceil(args.horizon / dt_s))
     scenario = load_scenario(args.scenario)
     plan_steps = max(load_predictor_params().horizon_steps, horizon_steps or load_mpc_params().horizon_steps)

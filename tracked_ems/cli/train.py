@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tracked_ems.errors import InputError
+
 DEFAULT_OUT = Path("out") / "predictors"
 
 
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from tracked_ems.prediction.training import TrainParams, train_predictors
 
     if args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
     started = time.perf_counter()
     params = load_predictor_params()
     dataset_params = DatasetParams()

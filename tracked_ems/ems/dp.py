@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tracked_ems.config import load_params
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import RPM_TO_RADPS
 from tracked_ems.model.powertrain import Powertrain
 
@@ -44,7 +45,7 @@ class DpGrid:
 
     def __post_init__(self) -> None:
         if self.speed_points < 2 or self.power_points < 2:
-            raise ValueError(f"DP grid needs >= 2 speed and power points, got {self}")
+            raise InputError(f"DP grid needs >= 2 speed and power points, got {self}")
 
 
 def load_dp_grid() -> DpGrid:
@@ -105,7 +106,7 @@ class DpEngine:
 
     def __init__(self, powertrain: Powertrain, grid: DpGrid, dt_s: float = 1.0) -> None:
         if not dt_s > 0:
-            raise ValueError(f"DP step dt_s must be > 0, got {dt_s}")
+            raise InputError(f"DP step dt_s must be > 0, got {dt_s}")
         lim = powertrain.params.limits
         self.powertrain = powertrain
         self.grid = grid
@@ -214,10 +215,10 @@ class DpEngine:
         stage_cost = cost if cost is not None else StageCost()
         demand = np.asarray(p_req_w, dtype=float)
         if demand.ndim != 1 or not np.all(np.isfinite(demand)):
-            raise ValueError("DP: demand must be a finite 1-D sequence of powers in W")
+            raise InputError("DP: demand must be a finite 1-D sequence of powers in W")
         grid = np.asarray(soc_grid, dtype=float)
         if grid.size < 2 or np.any(np.diff(grid) <= 0):
-            raise ValueError("DP: SOC grid must have >= 2 strictly increasing points")
+            raise InputError("DP: SOC grid must have >= 2 strictly increasing points")
         values = np.empty((demand.size + 1, grid.size, self.speed_grid_rpm.size))
         values[-1] = np.asarray(terminal, dtype=float).reshape(grid.size, -1)
         soc_cost = stage_cost.w_soc_per_s * (grid - stage_cost.soc_target) ** 2 * self.dt_s

@@ -13,6 +13,7 @@ import numpy as np
 
 from tracked_ems.ems.dp import DpEngine, DpGrid
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
+from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 
 
@@ -22,7 +23,7 @@ class Ecms:
     def __init__(self, powertrain: Powertrain, equivalence_factor: float, charge_value_g_per_soc: float,
                  grid: DpGrid, dt_s: float = 1.0) -> None:
         if not equivalence_factor > 0:
-            raise ValueError(f"ECMS equivalence factor must be > 0, got {equivalence_factor}")
+            raise InputError(f"ECMS equivalence factor must be > 0, got {equivalence_factor}")
         self.engine = DpEngine(powertrain, grid, dt_s)
         self.equivalence_factor = equivalence_factor
         self.price_g_per_soc = equivalence_factor * charge_value_g_per_soc

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.params import VehicleParams
 from tracked_ems.model.vehicle import resistance_force_n, steering_power_w, step_demand_w
 
@@ -64,9 +65,9 @@ class RoadPreview:
 
     def __post_init__(self) -> None:
         if self.s_m.size < 2 or np.any(np.diff(self.s_m) <= 0):
-            raise ValueError("road preview: s_m needs >= 2 strictly increasing values")
+            raise InputError("road preview: s_m needs >= 2 strictly increasing values")
         if not (self.grade_rad.shape == self.curvature_1pm.shape == self.s_m.shape):
-            raise ValueError("road preview: s_m, grade_rad and curvature_1pm must have the same length")
+            raise InputError("road preview: s_m, grade_rad and curvature_1pm must have the same length")
 
     def at(self, s_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
         s = np.asarray(s_m, dtype=float)

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from tracked_ems.config import load_params
 from tracked_ems.ems.dp import CostToGo, DpEngine, DpGrid, load_dp_grid
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 
@@ -36,11 +37,11 @@ class GlobalDpParams:
 
     def __post_init__(self) -> None:
         if self.soc_points < 3 or self.coarse_soc_points < 3:
-            raise ValueError(f"global_dp: SOC grids need >= 3 points, got {self}")
+            raise InputError(f"global_dp: SOC grids need >= 3 points, got {self}")
         if self.band_margin_soc <= 0:
-            raise ValueError("global_dp.band_margin_soc must be > 0")
+            raise InputError("global_dp.band_margin_soc must be > 0")
         if self.terminal_penalty_g_per_soc <= 0:
-            raise ValueError("global_dp.terminal_penalty_g_per_soc must be > 0")
+            raise InputError("global_dp.terminal_penalty_g_per_soc must be > 0")
 
 
 def load_global_dp_params() -> GlobalDpParams:
@@ -72,7 +73,7 @@ class GlobalDp:
         self.params = params if params is not None else load_global_dp_params()
         lim = powertrain.params.limits
         if not lim.soc_min <= soc_final <= lim.soc_max:
-            raise ValueError(
+            raise InputError(
                 f"global DP: final SOC {soc_final} outside the window [{lim.soc_min}, {lim.soc_max}]"
             )
         self.engine = DpEngine(powertrain, grid if grid is not None else load_dp_grid(), dt_s)

@@ -28,6 +28,7 @@ from tracked_ems.config import load_params
 from tracked_ems.ems.dp import DpEngine, DpGrid, StageCost, load_dp_grid
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 
@@ -51,15 +52,15 @@ class MpcParams:
 
     def __post_init__(self) -> None:
         if self.horizon_steps < 1:
-            raise ValueError(f"mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
+            raise InputError(f"mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
         if self.cost not in COSTS:
-            raise ValueError(f"mpc.cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
+            raise InputError(f"mpc.cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
         if self.soc_points < 3:
-            raise ValueError(f"mpc.soc_points must be >= 3, got {self.soc_points}")
+            raise InputError(f"mpc.soc_points must be >= 3, got {self.soc_points}")
         for name in ("charge_value_g_per_soc", "soc_pull_g_per_soc2", "charge_value_gain_g_per_soc2_s", "w_fuel",
                      "w_soc_per_s"):
             if getattr(self, name) < 0:
-                raise ValueError(f"mpc.{name} must be >= 0")
+                raise InputError(f"mpc.{name} must be >= 0")
 
 
 def load_mpc_params() -> MpcParams:

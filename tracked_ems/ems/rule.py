@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from tracked_ems.config import load_params
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import Genset
 
 
@@ -21,7 +22,7 @@ class RuleParams:
 
     def __post_init__(self) -> None:
         if self.soc_gain_w < 0:
-            raise ValueError(f"rule: soc_gain_w must be >= 0, got {self.soc_gain_w}")
+            raise InputError(f"rule: soc_gain_w must be >= 0, got {self.soc_gain_w}")
 
 
 def rule_power_target_w(p_req_w: float, soc: float, soc_target: float, gain_w: float, p_max_w: float) -> float:

@@ -9,6 +9,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import Genset, GensetSetpoint
 
 FloatArray = NDArray[np.float64]
@@ -35,9 +36,9 @@ class EmsInputs:
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.soc) or not 0.0 <= self.soc <= 1.0:
-            raise ValueError(f"EMS input: SOC must be in [0, 1], got {self.soc}")
+            raise InputError(f"EMS input: SOC must be in [0, 1], got {self.soc}")
         if not np.isfinite(self.engine_speed_rpm) or self.engine_speed_rpm < 0:
-            raise ValueError(f"EMS input: engine speed must be >= 0 rpm, got {self.engine_speed_rpm}")
+            raise InputError(f"EMS input: engine speed must be >= 0 rpm, got {self.engine_speed_rpm}")
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tracked_ems.config import load_params
 from tracked_ems.ems.strategy import Decision, Mode
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
 
 FloatArray = NDArray[np.float64]
@@ -47,11 +48,11 @@ class SupervisorParams:
         for name in ("control_period_s", "idle_torque_ramp_nm_per_s", "solve_budget_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"supervisor.{name} must be > 0, got {value!r}")
+                raise InputError(f"supervisor.{name} must be > 0, got {value!r}")
         for name in ("forecast_timeout_periods", "state_timeout_periods", "hold_periods"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"supervisor.{name} must be >= 0, got {value!r}")
+                raise InputError(f"supervisor.{name} must be >= 0, got {value!r}")
 
 
 def load_supervisor_params() -> SupervisorParams:
@@ -71,9 +72,9 @@ def shift_forecast_mps(v_mps: ArrayLike, age_steps: int, n_steps: int) -> FloatA
     """A forecast made ``age_steps`` periods ago, seen from now: drop the past steps, hold the last value."""
     v = np.asarray(v_mps, dtype=np.float64).reshape(-1)
     if v.size == 0:
-        raise ValueError("shift_forecast_mps: the forecast is empty")
+        raise InputError("shift_forecast_mps: the forecast is empty")
     if age_steps < 0 or n_steps < 1:
-        raise ValueError(f"shift_forecast_mps: need age_steps >= 0 and n_steps >= 1, got {age_steps}, {n_steps}")
+        raise InputError(f"shift_forecast_mps: need age_steps >= 0 and n_steps >= 1, got {age_steps}, {n_steps}")
     rest = v[age_steps:]
     if rest.size == 0:
         rest = v[-1:]
@@ -93,7 +94,7 @@ def forecast_horizon_mps(v_forecast_mps: ArrayLike, age_steps: int, n_steps: int
         return rest
     plan = np.asarray(v_plan_mps, dtype=np.float64).reshape(-1)
     if plan.size < n_steps:
-        raise ValueError(f"forecast_horizon_mps: the plan has {plan.size} steps, the horizon needs {n_steps}")
+        raise InputError(f"forecast_horizon_mps: the plan has {plan.size} steps, the horizon needs {n_steps}")
     return np.concatenate([rest[:own], plan[own:n_steps]])
 
 
@@ -107,7 +108,7 @@ class Supervisor:
 
     def __init__(self, params: SupervisorParams, idle_speed_rpm: float, engine_speed_rate_rpm_per_s: float) -> None:
         if not (idle_speed_rpm >= 0.0 and engine_speed_rate_rpm_per_s > 0.0):
-            raise ValueError(f"supervisor: need idle speed >= 0 and a rate > 0, got {idle_speed_rpm}, "
+            raise InputError(f"supervisor: need idle speed >= 0 and a rate > 0, got {idle_speed_rpm}, "
                              f"{engine_speed_rate_rpm_per_s}")
         self.params = params
         self.idle = GensetSetpoint(idle_speed_rpm, 0.0)
@@ -153,7 +154,7 @@ class Supervisor:
             held = self.last_safe if self.last_safe is not None else self.idle
             return self._commanded(Decision(held, Mode.HOLD, float("nan"), reason=directive.reason), now_s)
         if directive.mode != Mode.SAFE_IDLE:
-            raise ValueError(f"command_without_controller: mode {directive.mode.name} needs a controller")
+            raise InputError(f"command_without_controller: mode {directive.mode.name} needs a controller")
         start = self.last_command if self.last_command is not None else self.idle
         elapsed = self.params.control_period_s
         if self.last_command_t_s is not None:

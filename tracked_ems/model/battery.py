@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.maps import ComponentMaps
 from tracked_ems.model.params import BatteryParams
 
@@ -27,7 +28,7 @@ def soc_rate_per_s(voc_v: ArrayLike, r_ohm: ArrayLike, p_batt_w: ArrayLike, capa
     p = np.asarray(p_batt_w, dtype=float)
     disc = voc**2 - 4.0 * r * p
     if np.any(disc < 0):
-        raise ValueError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p):.0f} W")
+        raise InputError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p):.0f} W")
     return np.asarray(-(voc - np.sqrt(disc)) / (2.0 * r * capacity_as), dtype=np.float64)
 
 
@@ -55,7 +56,7 @@ def terminal_voltage_v(voc_v: ArrayLike, r_ohm: ArrayLike, p_batt_w: ArrayLike) 
     voc = np.asarray(voc_v, dtype=float)
     disc = voc**2 - 4.0 * np.asarray(r_ohm, dtype=float) * np.asarray(p_batt_w, dtype=float)
     if np.any(disc < 0):
-        raise ValueError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p_batt_w):.0f} W")
+        raise InputError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p_batt_w):.0f} W")
     return np.asarray(0.5 * (voc + np.sqrt(disc)), dtype=np.float64)
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.params import PowertrainParams
 
 FloatArray = NDArray[np.float64]
@@ -38,7 +39,7 @@ def _read(path: Path) -> dict[str, FloatArray]:
     with path.open(newline="") as handle:
         rows = list(csv.DictReader(handle))
     if not rows:
-        raise ValueError(f"{path}: no rows")
+        raise InputError(f"{path}: no rows")
     out: dict[str, FloatArray] = {}
     for key in rows[0]:
         try:
@@ -57,7 +58,7 @@ def _grid(
     table = np.full((speeds.size, torques.size), np.nan)
     table[np.searchsorted(speeds, speed), np.searchsorted(torques, torque)] = value
     if np.isnan(table).any():
-        raise ValueError("source map is not a full rectangular grid")
+        raise InputError("source map is not a full rectangular grid")
     return speeds, torques, table
 
 
@@ -126,7 +127,7 @@ def derive_battery(data_dir: Path, params: PowertrainParams) -> dict[str, FloatA
     src = _read(data_dir / f"{BATTERY_STEM}_rint.csv")
     at_temp = np.isclose(src["temp_C"], bat.temperature_c)
     if not at_temp.any():
-        raise ValueError(f"battery table has no rows at {bat.temperature_c} degC")
+        raise InputError(f"battery table has no rows at {bat.temperature_c} degC")
     order = np.argsort(src["soc"][at_temp])
     r_scale = bat.n_series / bat.n_parallel
     return {

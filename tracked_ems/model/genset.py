@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.maps import ComponentMaps
 from tracked_ems.model.params import PowertrainParams
 
@@ -147,7 +148,7 @@ class Genset:
         best = np.argmin(fuel, axis=0)
         cols = np.arange(powers.size)
         if not np.all(np.isfinite(fuel[best, cols])):
-            raise ValueError("genset cannot deliver its rated power at any speed: check the maps and limits")
+            raise InputError("genset cannot deliver its rated power at any speed: check the maps and limits")
         return OperatingLine(powers, speeds[best], torque[best, cols], fuel[best, cols])
 
     def reachable_speed_rpm(self, speed_now_rpm: float, speed_cmd_rpm: float, dt_s: float) -> float:

@@ -16,6 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import RegularGridInterpolator
 
+from tracked_ems.errors import InputError
+
 FloatArray = NDArray[np.float64]
 
 
@@ -58,7 +60,7 @@ class Map2D:
             value_key
         ]
         if np.isnan(table).any():
-            raise ValueError(f"{value_key} map is not a full grid")
+            raise InputError(f"{value_key} map is not a full grid")
         return cls(speeds, torques, table)
 
 

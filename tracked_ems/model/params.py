@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from tracked_ems.config import load_params
+from tracked_ems.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -82,15 +83,15 @@ class PowertrainParams:
     def __post_init__(self) -> None:
         lim = self.limits
         if not 0.0 < lim.soc_min < lim.soc_target < lim.soc_max < 1.0:
-            raise ValueError(f"limits: need 0 < soc_min < soc_target < soc_max < 1, got {lim}")
+            raise InputError(f"limits: need 0 < soc_min < soc_target < soc_max < 1, got {lim}")
         if not lim.soc_min <= lim.soc_initial <= lim.soc_max:
-            raise ValueError(f"limits: soc_initial {lim.soc_initial} outside [{lim.soc_min}, {lim.soc_max}]")
+            raise InputError(f"limits: soc_initial {lim.soc_initial} outside [{lim.soc_min}, {lim.soc_max}]")
         if not 0.0 < lim.engine_speed_min_rpm < lim.engine_speed_max_rpm:
-            raise ValueError("limits: need 0 < engine_speed_min_rpm < engine_speed_max_rpm")
+            raise InputError("limits: need 0 < engine_speed_min_rpm < engine_speed_max_rpm")
         if lim.engine_speed_rate_max_rpm_per_s <= 0 or lim.genset_power_max_w <= 0:
-            raise ValueError("limits: engine speed rate and genset power limits must be > 0")
+            raise InputError("limits: engine speed rate and genset power limits must be > 0")
         if not 0.0 < self.vehicle.eta_motor <= 1.0 or not 0.0 < self.vehicle.eta_transmission <= 1.0:
-            raise ValueError("vehicle: efficiencies must be in (0, 1]")
+            raise InputError("vehicle: efficiencies must be in (0, 1]")
         for name in (
             "mass_kg",
             "g_mps2",
@@ -99,12 +100,12 @@ class PowertrainParams:
             "motor_force_max_n",
         ):
             if getattr(self.vehicle, name) <= 0:
-                raise ValueError(f"vehicle.{name} must be > 0")
+                raise InputError(f"vehicle.{name} must be > 0")
         bat = self.battery
         if bat.capacity_ah <= 0 or bat.n_series <= 0 or bat.n_parallel <= 0:
-            raise ValueError("battery: capacity and cell counts must be > 0")
+            raise InputError("battery: capacity and cell counts must be > 0")
         if bat.p_charge_max_w <= 0 or bat.p_discharge_max_w <= 0:
-            raise ValueError("battery: power limits are positive magnitudes")
+            raise InputError("battery: power limits are positive magnitudes")
 
 
 def load_powertrain_params(path: Path | None = None) -> PowertrainParams:

@@ -14,6 +14,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import splev, splprep
 
+from tracked_ems.errors import InputError
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
@@ -54,10 +56,10 @@ class PathGeometry:
         """Map an array given per input point onto the kept points (merged points: the minimum)."""
         arr = np.asarray(values, dtype=np.float64)
         if arr.shape != (self.n_input_points,):
-            raise ValueError(
+            raise InputError(
                 f"{where}: expected one value per input path point ({self.n_input_points}), got shape {arr.shape}")
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{where}: contains NaN/Inf")
+            raise InputError(f"{where}: contains NaN/Inf")
         return np.minimum.reduceat(arr, self.input_index)
 
 
@@ -65,10 +67,10 @@ def _validated_xy(x_m: ArrayLike, y_m: ArrayLike) -> tuple[FloatArray, FloatArra
     x = np.asarray(x_m, dtype=np.float64)
     y = np.asarray(y_m, dtype=np.float64)
     if x.ndim != 1 or y.ndim != 1 or x.shape != y.shape:
-        raise ValueError(f"path: x_m and y_m must be 1-D arrays of equal length, got {x.shape} and {y.shape}")
+        raise InputError(f"path: x_m and y_m must be 1-D arrays of equal length, got {x.shape} and {y.shape}")
     bad = ~(np.isfinite(x) & np.isfinite(y))
     if bad.any():
-        raise ValueError(f"path: NaN/Inf coordinate at point {int(np.argmax(bad))}")
+        raise InputError(f"path: NaN/Inf coordinate at point {int(np.argmax(bad))}")
     return x, y
 
 
@@ -95,15 +97,15 @@ def path_geometry(x_m: ArrayLike, y_m: ArrayLike, closed: bool | None = None, no
     to match it, so 0 interpolates. Raises ValueError for NaN/Inf, fewer than 2 distinct points or bad settings.
     """
     if not (np.isfinite(noise_m) and noise_m >= 0.0):
-        raise ValueError(f"path_geometry: noise_m must be finite and >= 0, got {noise_m!r}")
+        raise InputError(f"path_geometry: noise_m must be finite and >= 0, got {noise_m!r}")
     if not (np.isfinite(min_segment_m) and min_segment_m > 0.0):
-        raise ValueError(f"path_geometry: min_segment_m must be > 0, got {min_segment_m!r}")
+        raise InputError(f"path_geometry: min_segment_m must be > 0, got {min_segment_m!r}")
     x_all, y_all = _validated_xy(x_m, y_m)
     if x_all.size < 2:
-        raise ValueError(f"path: needs at least 2 points, got {x_all.size}")
+        raise InputError(f"path: needs at least 2 points, got {x_all.size}")
     index = _kept_points(x_all, y_all, min_segment_m)
     if index.size < 2:
-        raise ValueError(f"path: needs at least 2 distinct points (all within {min_segment_m} m of the first)")
+        raise InputError(f"path: needs at least 2 distinct points (all within {min_segment_m} m of the first)")
     x, y = x_all[index], y_all[index]
     seg = np.hypot(np.diff(x), np.diff(y))
     gap = float(np.hypot(x[-1] - x[0], y[-1] - y[0]))
@@ -113,7 +115,7 @@ def path_geometry(x_m: ArrayLike, y_m: ArrayLike, closed: bool | None = None, no
         if gap < min_segment_m:  # last point repeats the first
             index, x, y = index[:-1], x[:-1], y[:-1]
         if index.size < 3:
-            raise ValueError(f"path: a closed loop needs at least 3 distinct points, got {index.size}")
+            raise InputError(f"path: a closed loop needs at least 3 distinct points, got {index.size}")
         return _spline_geometry(x, y, index, x_all.size, True, noise_m)
     return _spline_geometry(x, y, index, x_all.size, False, noise_m)
 
@@ -140,7 +142,7 @@ def _spline_geometry(x: FloatArray, y: FloatArray, index: IntArray, n_input: int
         ddx, ddy = np.zeros(n), np.zeros(n)
     speed = np.hypot(dx, dy)
     if np.any(speed <= 0.0):
-        raise ValueError("path: the smoothed path has a cusp (zero tangent); lower noise_m or check the points")
+        raise InputError("path: the smoothed path has a cusp (zero tangent); lower noise_m or check the points")
     curvature = (dx * ddy - dy * ddx) / speed**3
     # Arc length of the spline: Simpson's rule on |r'(u)| over sub-samples of each chord interval.
     fine = np.linspace(0.0, 1.0, 2 * _ARC_SUBSAMPLES + 1)
@@ -168,7 +170,7 @@ def local_path_geometry(x_m: ArrayLike, y_m: ArrayLike, noise_m: float, min_segm
     x, y = _validated_xy(x_m, y_m)
     s, kappa = np.asarray(s_m, dtype=np.float64), np.asarray(curvature_1pm, dtype=np.float64)
     if s.shape != x.shape or kappa.shape != x.shape:
-        raise ValueError(f"local path: {x.size} points but {s.size} arc lengths and {kappa.size} curvatures")
+        raise InputError(f"local path: {x.size} points but {s.size} arc lengths and {kappa.size} curvatures")
     heading = np.arctan2(np.diff(y), np.diff(x))
     n = x.size
     return PathGeometry(s_m=s, x_m=x, y_m=y, heading_rad=np.append(heading, heading[-1]), curvature_1pm=kappa,
@@ -185,7 +187,7 @@ def arc_length_on_path_m(x_m: float, y_m: float, path_x_m: ArrayLike, path_y_m: 
     """
     px, py, ps = (np.asarray(a, dtype=np.float64) for a in (path_x_m, path_y_m, path_s_m))
     if px.size < 2:
-        raise ValueError("arc_length_on_path_m: the path needs at least 2 points")
+        raise InputError("arc_length_on_path_m: the path needs at least 2 points")
     x0, y0, s0 = px[:-1], py[:-1], ps[:-1]
     dx, dy, ds = np.diff(px), np.diff(py), np.diff(ps)
     length_sq = np.maximum(dx * dx + dy * dy, 1e-300)

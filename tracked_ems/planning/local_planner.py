@@ -14,6 +14,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.planning.curvature import PathGeometry
 from tracked_ems.planning.params import PlannerParams
 from tracked_ems.planning.resample import speed_at_times
@@ -29,9 +30,9 @@ def stops_from_dwell(geometry: PathGeometry, stop_dwell_s: ArrayLike) -> tuple[F
     """
     dwell = np.asarray(stop_dwell_s, dtype=np.float64)
     if dwell.shape != (geometry.n_input_points,):
-        raise ValueError(f"stop dwell: expected {geometry.n_input_points} values, got shape {dwell.shape}")
+        raise InputError(f"stop dwell: expected {geometry.n_input_points} values, got shape {dwell.shape}")
     if not np.all(np.isfinite(dwell)) or np.any(dwell < 0.0):
-        raise ValueError("stop dwell: times must be finite and >= 0")
+        raise InputError("stop dwell: times must be finite and >= 0")
     per_point = np.maximum.reduceat(dwell, geometry.input_index)
     where = per_point > 0.0
     return geometry.s_m[where].copy(), per_point[where]
@@ -50,13 +51,13 @@ class LocalPlanner:
         else:
             v_max = np.asarray(v_max_mps, dtype=np.float64)
             if v_max.shape != (n,):
-                raise ValueError(f"LocalPlanner: v_max_mps needs one value per geometry point ({n}), got {v_max.shape}")
+                raise InputError(f"LocalPlanner: v_max_mps needs one value per geometry point ({n}), got {v_max.shape}")
             if not np.all(np.isfinite(v_max)) or np.any(v_max < 0.0):
-                raise ValueError("LocalPlanner: v_max_mps must be finite and >= 0")
+                raise InputError("LocalPlanner: v_max_mps must be finite and >= 0")
             self._v_max = v_max
         stops = np.sort(np.asarray(stops_s_m, dtype=np.float64).ravel())
         if stops.size and (not np.all(np.isfinite(stops)) or stops[0] < 0.0 or stops[-1] > geometry.length_m):
-            raise ValueError(f"LocalPlanner: stops must lie on the path [0, {geometry.length_m:.3f}] m, got {stops}")
+            raise InputError(f"LocalPlanner: stops must lie on the path [0, {geometry.length_m:.3f}] m, got {stops}")
         self.stops_s_m = stops
         # A fixed grid no coarser than grid_spacing_m (curvature and caps interpolated): the jerk
         # of eq. (3) is resolved finely enough near stops, and successive plans share their points.
@@ -77,11 +78,11 @@ class LocalPlanner:
 
     def _position(self, s_now_m: float) -> float:
         if not np.isfinite(s_now_m):
-            raise ValueError(f"LocalPlanner: position s_now_m must be finite, got {s_now_m!r}")
+            raise InputError(f"LocalPlanner: position s_now_m must be finite, got {s_now_m!r}")
         if self.geometry.closed:
             return float(s_now_m % self.geometry.length_m)
         if s_now_m < 0.0 or s_now_m > self._end_m + self.params.min_segment_m:
-            raise ValueError(f"LocalPlanner: position {s_now_m:.3f} m is off the path [0, {self._end_m:.3f}] m")
+            raise InputError(f"LocalPlanner: position {s_now_m:.3f} m is off the path [0, {self._end_m:.3f}] m")
         return float(min(s_now_m, self._end_m))
 
     def plan_from(self, s_now_m: float, v_now_mps: float, a_now_mps2: float = 0.0,

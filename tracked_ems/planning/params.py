@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from tracked_ems.config import load_params
+from tracked_ems.errors import InputError
 
 _POSITIVE = ("v_max_mps", "a_lat_max_mps2", "a_max_mps2", "d_max_mps2", "j_max_mps3", "window_m", "dt_s",
              "tolerance_mps", "rate_hz", "min_segment_m", "grid_spacing_m")
@@ -38,14 +39,14 @@ class PlannerParams:
         for name in _POSITIVE:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"speed planner parameter {name} must be > 0, got {value!r}")
+                raise InputError(f"speed planner parameter {name} must be > 0, got {value!r}")
         for name in _NON_NEGATIVE:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"speed planner parameter {name} must be >= 0, got {value!r}")
+                raise InputError(f"speed planner parameter {name} must be >= 0, got {value!r}")
         for name in ("horizon_steps", "max_iterations"):
             if getattr(self, name) < 1:
-                raise ValueError(f"speed planner parameter {name} must be >= 1, got {getattr(self, name)!r}")
+                raise InputError(f"speed planner parameter {name} must be >= 1, got {getattr(self, name)!r}")
 
     @property
     def limits(self) -> dict[str, float]:

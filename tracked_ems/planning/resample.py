@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.planning.speed_planner import SpeedProfile
 
 FloatArray = NDArray[np.float64]
@@ -17,9 +18,9 @@ FloatArray = NDArray[np.float64]
 
 def _sample_times(dt_s: float, n_steps: int, include_start: bool) -> FloatArray:
     if not (np.isfinite(dt_s) and dt_s > 0.0):
-        raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+        raise InputError(f"dt_s must be > 0, got {dt_s!r}")
     if n_steps < 1:
-        raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        raise InputError(f"n_steps must be >= 1, got {n_steps!r}")
     first = 0 if include_start else 1
     return dt_s * np.arange(first, n_steps + 1, dtype=np.float64)
 
@@ -28,7 +29,7 @@ def speed_at_times(profile: SpeedProfile, t_s: ArrayLike) -> FloatArray:
     """Planned speed at times ``t_s`` after the plan's start (t >= 0)."""
     t = np.asarray(t_s, dtype=np.float64)
     if np.any(t < 0.0) or not np.all(np.isfinite(t)):
-        raise ValueError("speed_at_times: times must be finite and >= 0")
+        raise InputError("speed_at_times: times must be finite and >= 0")
     return np.asarray(np.interp(t, profile.t_s, profile.v_mps), dtype=np.float64)
 
 
@@ -52,7 +53,7 @@ def distance_at_times(profile: SpeedProfile, t_s: ArrayLike) -> FloatArray:
     """Arc length s(t) along the plan (constant acceleration within each segment)."""
     t = np.asarray(t_s, dtype=np.float64)
     if np.any(t < 0.0) or not np.all(np.isfinite(t)):
-        raise ValueError("distance_at_times: times must be finite and >= 0")
+        raise InputError("distance_at_times: times must be finite and >= 0")
     s, v, a, tp = profile.s_m, profile.v_mps, profile.a_mps2, profile.t_s
     i = np.clip(np.searchsorted(tp, t, side="right") - 1, 0, tp.size - 1)
     dt = t - tp[i]

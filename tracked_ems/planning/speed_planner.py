@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import isotonic_regression
 
+from tracked_ems.errors import InputError
 from tracked_ems.planning.params import PlannerParams
 
 FloatArray = NDArray[np.float64]
@@ -410,24 +411,24 @@ def hardest_braking_sq(s_m: FloatArray, v0_mps: float, a0_mps2: float, d_max_mps
 
 def _validate_inputs(s: FloatArray, kappa: FloatArray, v0_mps: float, a0_mps2: float) -> None:
     if s.ndim != 1 or kappa.shape != s.shape:
-        raise ValueError(f"plan_speed: s_m and curvature_1pm must be 1-D of equal length, got {s.shape}, {kappa.shape}")
+        raise InputError(f"plan_speed: s_m and curvature_1pm must be 1-D of equal length, got {s.shape}, {kappa.shape}")
     if s.size < 2:
-        raise ValueError(f"plan_speed: needs at least 2 path points, got {s.size}")
+        raise InputError(f"plan_speed: needs at least 2 path points, got {s.size}")
     if not (np.all(np.isfinite(s)) and np.all(np.isfinite(kappa))):
-        raise ValueError("plan_speed: s_m / curvature_1pm contain NaN/Inf")
+        raise InputError("plan_speed: s_m / curvature_1pm contain NaN/Inf")
     if np.any(np.diff(s) <= 0.0):
-        raise ValueError(f"plan_speed: s_m must increase strictly (at index {int(np.argmax(np.diff(s) <= 0)) + 1})")
+        raise InputError(f"plan_speed: s_m must increase strictly (at index {int(np.argmax(np.diff(s) <= 0)) + 1})")
     if not (np.isfinite(v0_mps) and v0_mps >= 0.0):
-        raise ValueError(f"plan_speed: initial speed v0_mps must be finite and >= 0, got {v0_mps!r}")
+        raise InputError(f"plan_speed: initial speed v0_mps must be finite and >= 0, got {v0_mps!r}")
     if not np.isfinite(a0_mps2):
-        raise ValueError(f"plan_speed: initial acceleration a0_mps2 must be finite, got {a0_mps2!r}")
+        raise InputError(f"plan_speed: initial acceleration a0_mps2 must be finite, got {a0_mps2!r}")
 
 
 def _truncate_at_stop(s: FloatArray, kappa: FloatArray, v_max: FloatArray | None, stop_at_s_m: float,
                       min_segment_m: float) -> tuple[FloatArray, FloatArray, FloatArray | None]:
     """Cut the path at the stop, adding a point there (or snapping to a point closer than min_segment)."""
     if not np.isfinite(stop_at_s_m) or stop_at_s_m <= s[0] or stop_at_s_m > s[-1] + min_segment_m:
-        raise ValueError(f"plan_speed: stop_at_s_m={stop_at_s_m!r} is not on the path ({s[0]:.3f} .. {s[-1]:.3f} m]")
+        raise InputError(f"plan_speed: stop_at_s_m={stop_at_s_m!r} is not on the path ({s[0]:.3f} .. {s[-1]:.3f} m]")
     last = int(np.searchsorted(s, stop_at_s_m, side="right"))  # points s < or == stop kept
     keep = s[:last]
     if keep.size and stop_at_s_m - keep[-1] < min_segment_m and keep.size >= 2:
@@ -462,9 +463,9 @@ def plan_speed(s_m: ArrayLike, curvature_1pm: ArrayLike, params: PlannerParams, 
     if v_max_mps is not None:
         v_cap = np.asarray(v_max_mps, dtype=np.float64)
         if v_cap.shape != s.shape:
-            raise ValueError(f"plan_speed: v_max_mps must have one value per point ({s.size}), got {v_cap.shape}")
+            raise InputError(f"plan_speed: v_max_mps must have one value per point ({s.size}), got {v_cap.shape}")
         if not np.all(np.isfinite(v_cap)) or np.any(v_cap < 0.0):
-            raise ValueError("plan_speed: v_max_mps must be finite and >= 0")
+            raise InputError("plan_speed: v_max_mps must be finite and >= 0")
     ends_at_stop = stop_at_s_m is not None
     if stop_at_s_m is not None:
         s, kappa, v_cap = _truncate_at_stop(s, kappa, v_cap, float(stop_at_s_m), params.min_segment_m)
@@ -474,14 +475,14 @@ def plan_speed(s_m: ArrayLike, curvature_1pm: ArrayLike, params: PlannerParams, 
     use_jerk = params.jerk_limit if jerk_limit is None else jerk_limit
     tau_before = float(tau_before_s)
     if not (np.isfinite(tau_before) and tau_before >= 0.0):
-        raise ValueError(f"plan_speed: tau_before_s must be finite and >= 0, got {tau_before_s!r}")
+        raise InputError(f"plan_speed: tau_before_s must be finite and >= 0, got {tau_before_s!r}")
 
     v_limit = speed_limit_mps(kappa, params, v_cap)
     u_limit = v_limit**2
     if ends_at_stop:
         u_limit[-1] = 0.0
     if np.any((u_limit[1:-1] <= 0.0) & ((u_limit[:-2] <= 0.0) | (u_limit[2:] <= 0.0))):
-        raise ValueError("plan_speed: v_max_mps is 0 at two neighbouring points inside the path (a plan cannot "
+        raise InputError("plan_speed: v_max_mps is 0 at two neighbouring points inside the path (a plan cannot "
                          "pass there); end the plan at a stop instead")
     notes: list[str] = []
     j_max = params.j_max_mps3 if use_jerk else None
@@ -565,7 +566,7 @@ def _profile(s: FloatArray, v: FloatArray, kappa: FloatArray, v_limit: FloatArra
         s, v, kappa, v_limit, tau = s[:1], v[:1], kappa[:1], v_limit[:1], tau[:0]
         notes = [*notes, "standing: the stop ahead is too close to move to"]
     if not np.all(np.isfinite(tau)):
-        raise ValueError("plan_speed: the plan stands still before its end (a segment with zero speed at both "
+        raise InputError("plan_speed: the plan stands still before its end (a segment with zero speed at both "
                          "ends)")
     t = np.concatenate(([0.0], np.cumsum(tau)))
     acc = segment_accelerations_mps2(s, v)

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.params import PredictorParams
 
 if TYPE_CHECKING:
@@ -32,14 +33,14 @@ def check_speeds_mps(values: FloatArray, where: str) -> None:
         if bad.any():
             index = tuple(int(i) for i in np.unravel_index(int(np.argmax(bad)), values.shape))
             label = ", ".join(str(i) for i in index)
-            raise ValueError(f"{where}[{label}] is {values[index]} ({reason})")
+            raise InputError(f"{where}[{label}] is {values[index]} ({reason})")
 
 
 def pad_history_mps(history_mps: ArrayLike, history_steps: int) -> FloatArray:
     """The last ``history_steps`` samples; a shorter history is padded in front with its earliest sample."""
     history = np.asarray(history_mps, dtype=np.float64).reshape(-1)
     if history.size == 0:
-        raise ValueError("history_mps is empty: need at least the current speed")
+        raise InputError("history_mps is empty: need at least the current speed")
     check_speeds_mps(history, "history_mps")
     if history.size >= history_steps:
         return history[-history_steps:]
@@ -76,18 +77,18 @@ class Predictor(ABC):
         """Forecasts (N, H_p) from histories (N, H_h) and plans (N, H_p)."""
         history = np.asarray(history_mps, dtype=np.float64)
         if history.ndim != 2 or history.shape[1] != self.history_steps:
-            raise ValueError(f"history_mps: expected shape (N, {self.history_steps}), got {history.shape}")
+            raise InputError(f"history_mps: expected shape (N, {self.history_steps}), got {history.shape}")
         check_speeds_mps(history, "history_mps")
         plan: FloatArray | None = None
         if plan_mps is not None:
             plan = np.asarray(plan_mps, dtype=np.float64)
             if plan.ndim != 2 or plan.shape != (history.shape[0], self.horizon_steps):
-                raise ValueError(
+                raise InputError(
                     f"plan_mps: expected shape ({history.shape[0]}, {self.horizon_steps}), got {plan.shape}"
                 )
             check_speeds_mps(plan, "plan_mps")
         elif self.uses_plan:
-            raise ValueError(f"predictor {self.name} needs the planned speed sequence (plan_mps is None)")
+            raise InputError(f"predictor {self.name} needs the planned speed sequence (plan_mps is None)")
         forecast = self._predict_batch(history, plan)
         return bound_speeds_mps(forecast, self.params.v_min_mps, self.params.v_max_mps)
 

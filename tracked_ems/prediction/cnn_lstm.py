@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import FloatArray, Predictor
 from tracked_ems.prediction.params import PredictorParams
 from tracked_ems.prediction.windows import Windows
@@ -96,7 +97,7 @@ class CnnLstmPredictor(Predictor):
 
     def _predict_batch(self, history_mps: FloatArray, plan_mps: FloatArray | None) -> FloatArray:
         if plan_mps is None:
-            raise ValueError("cnn_lstm: plan_mps is None")
+            raise InputError("cnn_lstm: plan_mps is None")
         x = torch.from_numpy(self.inputs(history_mps, plan_mps).astype(np.float32))
         with torch.inference_mode():
             correction = self.net(x).numpy().astype(np.float64)
@@ -110,7 +111,7 @@ class CnnLstmPredictor(Predictor):
     ) -> None:
         """Adam on the MSE of the speed forecast; early stopping on the validation RMSE (best epoch kept)."""
         if windows.plan_mps is None:
-            raise ValueError("cnn_lstm: training windows need the plan")
+            raise InputError("cnn_lstm: training windows need the plan")
         started = time.perf_counter()
         cfg = self.config
         torch.manual_seed(cfg.seed)
@@ -189,17 +190,17 @@ class CnnLstmPredictor(Predictor):
         try:
             meta = json.loads(path.with_suffix(".json").read_text())
         except FileNotFoundError:
-            raise ValueError(f"{path.with_suffix('.json')}: cnn_lstm metadata not found") from None
+            raise InputError(f"{path.with_suffix('.json')}: cnn_lstm metadata not found") from None
         for key in ("history_steps", "horizon_steps", "dt_s", "v_max_mps"):
             if meta[key] != getattr(params, key):
-                raise ValueError(
+                raise InputError(
                     f"{path}: trained with {key}={meta[key]}, params have {getattr(params, key)}"
                 )
         model = cls(params, CnnLstmConfig(**meta["config"]))
         try:
             state = torch.load(path, map_location="cpu", weights_only=True)
         except FileNotFoundError:
-            raise ValueError(f"{path}: cnn_lstm weights not found") from None
+            raise InputError(f"{path}: cnn_lstm weights not found") from None
         model.net.load_state_dict(state)
         model.net.eval()
         model.delta_scale_mps = float(meta["delta_scale_mps"])

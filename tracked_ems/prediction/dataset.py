@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.derive_maps import SHARED_DATA
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.prediction.params import PredictorParams
@@ -192,7 +193,7 @@ class _DriveJob:
 def _drive_windows(job: _DriveJob) -> Windows:
     scenario = load_scenario(job.scenario_file)
     if not isinstance(scenario, PathScenario):
-        raise ValueError(
+        raise InputError(
             f"{job.scenario_file}: a prediction data set needs path scenarios (x_m,y_m), not a trace"
         )
     seed = variant_seed(scenario.name, job.variant, job.dataset.seed)
@@ -238,7 +239,7 @@ def drive_windows(
         for v in range(variants)
     ]
     if not jobs:
-        raise ValueError("no paths to drive")
+        raise InputError("no paths to drive")
     parts: list[Windows] = []
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -259,13 +260,13 @@ def read_cycle(path: Path) -> tuple[FloatArray, FloatArray]:
     with path.open(newline="", encoding="utf-8-sig") as handle:
         rows = list(csv.DictReader(handle))
     if not rows:
-        raise ValueError(f"{path}: empty cycle")
+        raise InputError(f"{path}: empty cycle")
     time_key = "time_s" if "time_s" in rows[0] else "cycle_sec"
     try:
         t = np.array([float(r[time_key]) for r in rows])
         v = np.array([float(r["speed_m_s"]) for r in rows])
     except (KeyError, ValueError) as exc:
-        raise ValueError(f"{path}: expected columns time_s|cycle_sec and speed_m_s ({exc})") from None
+        raise InputError(f"{path}: expected columns time_s|cycle_sec and speed_m_s ({exc})") from None
     return t, v
 
 
@@ -378,7 +379,7 @@ def cached_drive_windows(
     planner, driver = load_planner_params(), load_driver_params()
     for file in scenario_files:
         if not file.is_file():
-            raise ValueError(f"{file}: path file not found")
+            raise InputError(f"{file}: path file not found")
     key = cache_key(dataset, variants, predictor, planner, driver, scenario_files)
     path = (cache_dir or default_cache_dir()) / f"{label}-{key}.npz"
     if path.is_file():
@@ -415,5 +416,5 @@ def build_dataset(
         if windows is not None:
             (cycles_test if file.stem in dataset.cycles_test else cycles_train).append(windows)
     if not cycles_train or not cycles_test:
-        raise ValueError(f"{folder}: need road cycles for both history-only splits")
+        raise InputError(f"{folder}: need road cycles for both history-only splits")
     return Dataset(train, validation, test, concat_windows(cycles_train), concat_windows(cycles_test))

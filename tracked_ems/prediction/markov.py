@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import FloatArray, Predictor
 from tracked_ems.prediction.params import PredictorParams
 from tracked_ems.prediction.windows import Windows
@@ -36,7 +37,7 @@ class MarkovPredictor(Predictor):
         if not (
             speed_bin_mps > 0 and accel_bin_mps2 > 0 and accel_limit_mps2 > accel_bin_mps2 and smoothing > 0
         ):
-            raise ValueError("markov: bin sizes, accel limit and smoothing must be positive")
+            raise InputError("markov: bin sizes, accel limit and smoothing must be positive")
         n_v = int(np.ceil(params.v_max_mps / speed_bin_mps))
         self.v_edges_mps = np.linspace(0.0, n_v * speed_bin_mps, n_v + 1)
         half = int(np.ceil(accel_limit_mps2 / accel_bin_mps2 - 0.5))
@@ -63,7 +64,7 @@ class MarkovPredictor(Predictor):
     def fit(self, windows: Windows, validation: Windows | None = None) -> None:
         """Count (speed, accel) -> next accel transitions: every window adds v(k-1), v(k) -> v(k+1)."""
         if windows.history_steps < 2:
-            raise ValueError("markov: fit needs windows with at least 2 history samples")
+            raise InputError("markov: fit needs windows with at least 2 history samples")
         dt = self.params.dt_s
         v_prev, v_now = windows.history_mps[:, -2], windows.history_mps[:, -1]
         v_next = windows.target_mps[:, 0]
@@ -132,9 +133,9 @@ class MarkovPredictor(Predictor):
         try:
             data = np.load(path)
         except FileNotFoundError:
-            raise ValueError(f"{path}: markov parameters not found") from None
+            raise InputError(f"{path}: markov parameters not found") from None
         if abs(float(data["dt_s"]) - params.dt_s) > 1e-9:
-            raise ValueError(f"{path}: trained at dt_s={float(data['dt_s'])}, params have dt_s={params.dt_s}")
+            raise InputError(f"{path}: trained at dt_s={float(data['dt_s'])}, params have dt_s={params.dt_s}")
         model = cls(params, smoothing=float(data["smoothing"]))
         model.v_edges_mps = np.asarray(data["v_edges_mps"], dtype=np.float64)
         model.a_edges_mps2 = np.asarray(data["a_edges_mps2"], dtype=np.float64)

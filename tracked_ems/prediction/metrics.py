@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.errors import InputError
+
 FloatArray = NDArray[np.float64]
 
 MPS_TO_KMH = 3.6
@@ -14,11 +16,11 @@ MPS_TO_KMH = 3.6
 
 def _check_shapes(predicted_mps: FloatArray, actual_mps: FloatArray) -> None:
     if predicted_mps.shape != actual_mps.shape or predicted_mps.ndim != 2:
-        raise ValueError(
+        raise InputError(
             f"predicted {predicted_mps.shape} and actual {actual_mps.shape} must be equal (N, H_p)"
         )
     if predicted_mps.shape[0] == 0:
-        raise ValueError("no windows to score")
+        raise InputError("no windows to score")
 
 
 def window_rmse_mps(predicted_mps: FloatArray, actual_mps: FloatArray) -> FloatArray:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import FloatArray, Predictor
 from tracked_ems.prediction.params import PredictorParams
 from tracked_ems.prediction.windows import Windows
@@ -144,10 +145,10 @@ class MlpPredictor(Predictor):
         try:
             data = json.loads(path.read_text())
         except FileNotFoundError:
-            raise ValueError(f"{path}: mlp weights not found") from None
+            raise InputError(f"{path}: mlp weights not found") from None
         for key in ("history_steps", "horizon_steps", "dt_s"):
             if data[key] != getattr(params, key):
-                raise ValueError(
+                raise InputError(
                     f"{path}: trained with {key}={data[key]}, params have {getattr(params, key)}"
                 )
         model = cls(params, hidden_units=int(data["hidden_units"]))

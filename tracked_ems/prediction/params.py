@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tracked_ems.config import load_params
+from tracked_ems.errors import InputError
 
 PREDICTOR_NAMES = ("exponential", "markov", "mlp", "planned", "cnn_lstm", "persistence")
 
@@ -25,19 +26,19 @@ class PredictorParams:
 
     def __post_init__(self) -> None:
         if self.predictor not in PREDICTOR_NAMES:
-            raise ValueError(
+            raise InputError(
                 f"predictor: unknown name {self.predictor!r}, expected one of {', '.join(PREDICTOR_NAMES)}"
             )
         if self.history_steps < 1:
-            raise ValueError(f"history_steps must be >= 1, got {self.history_steps}")
+            raise InputError(f"history_steps must be >= 1, got {self.history_steps}")
         if self.horizon_steps < 1:
-            raise ValueError(f"horizon_steps must be >= 1, got {self.horizon_steps}")
+            raise InputError(f"horizon_steps must be >= 1, got {self.horizon_steps}")
         if not self.dt_s > 0.0:
-            raise ValueError(f"dt_s must be > 0, got {self.dt_s}")
+            raise InputError(f"dt_s must be > 0, got {self.dt_s}")
         if not 0.0 <= self.v_min_mps < self.v_max_mps:
-            raise ValueError(f"need 0 <= v_min_mps < v_max_mps, got {self.v_min_mps}, {self.v_max_mps}")
+            raise InputError(f"need 0 <= v_min_mps < v_max_mps, got {self.v_min_mps}, {self.v_max_mps}")
         if not 0.0 <= self.exponential_theta <= 1.0:
-            raise ValueError(f"exponential_theta must be in [0, 1], got {self.exponential_theta}")
+            raise InputError(f"exponential_theta must be in [0, 1], got {self.exponential_theta}")
 
 
 def load_predictor_params(path: Path | None = None) -> PredictorParams:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import Predictor
 
 FloatArray = NDArray[np.float64]
@@ -18,5 +19,5 @@ class PlannedPredictor(Predictor):
 
     def _predict_batch(self, history_mps: FloatArray, plan_mps: FloatArray | None) -> FloatArray:
         if plan_mps is None:
-            raise ValueError("planned: plan_mps is None")
+            raise InputError("planned: plan_mps is None")
         return np.array(plan_mps, dtype=np.float64)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.exponential import ExponentialPredictor, PersistencePredictor
 from tracked_ems.prediction.markov import MarkovPredictor
@@ -43,7 +44,7 @@ def new_predictor(name: str, params: PredictorParams) -> Predictor:
         from tracked_ems.prediction.cnn_lstm import CnnLstmPredictor
 
         return CnnLstmPredictor(params)
-    raise ValueError(f"unknown predictor {name!r}, expected one of {', '.join(PREDICTOR_NAMES)}")
+    raise InputError(f"unknown predictor {name!r}, expected one of {', '.join(PREDICTOR_NAMES)}")
 
 
 def load_predictor(

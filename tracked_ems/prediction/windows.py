@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import check_speeds_mps
 
 FloatArray = NDArray[np.float64]
@@ -30,15 +31,15 @@ class Windows:
     def __post_init__(self) -> None:
         n = self.history_mps.shape[0]
         if self.history_mps.ndim != 2 or self.target_mps.ndim != 2 or self.target_mps.shape[0] != n:
-            raise ValueError(
+            raise InputError(
                 f"windows: inconsistent shapes {self.history_mps.shape}, {self.target_mps.shape}"
             )
         if self.plan_mps is not None and self.plan_mps.shape != self.target_mps.shape:
-            raise ValueError(
+            raise InputError(
                 f"windows: plan shape {self.plan_mps.shape} != target shape {self.target_mps.shape}"
             )
         if len(self.group) != n:
-            raise ValueError(f"windows: {len(self.group)} group labels for {n} windows")
+            raise InputError(f"windows: {len(self.group)} group labels for {n} windows")
 
     @property
     def n_windows(self) -> int:
@@ -70,7 +71,7 @@ class Windows:
 def concat_windows(parts: list[Windows]) -> Windows:
     """All windows of ``parts`` in order; the plan is kept only if every part has one."""
     if not parts:
-        raise ValueError("concat_windows: no windows")
+        raise InputError("concat_windows: no windows")
     has_plan = all(p.plan_mps is not None for p in parts)
     plans = [p.plan_mps for p in parts if p.plan_mps is not None]
     return Windows(
@@ -105,16 +106,16 @@ def windows_from_speeds(
     check_speeds_mps(v, f"{group}: v_mps")
     n = v.size - horizon_steps
     if n < 1:
-        raise ValueError(f"{group}: {v.size} speed samples, need more than horizon_steps={horizon_steps}")
+        raise InputError(f"{group}: {v.size} speed samples, need more than horizon_steps={horizon_steps}")
     measured = v if measured_v_mps is None else np.asarray(measured_v_mps, dtype=np.float64)
     if measured.shape != v.shape:
-        raise ValueError(f"{group}: measured_v_mps shape {measured.shape} != v_mps shape {v.shape}")
+        raise InputError(f"{group}: measured_v_mps shape {measured.shape} != v_mps shape {v.shape}")
     check_speeds_mps(measured, f"{group}: measured_v_mps")
     target_index = np.arange(n)[:, None] + np.arange(1, horizon_steps + 1)[None, :]
     plan = None
     if plan_mps is not None:
         if plan_mps.ndim != 2 or plan_mps.shape[0] < n or plan_mps.shape[1] != horizon_steps:
-            raise ValueError(f"{group}: plan_mps shape {plan_mps.shape}, need ({n}+, {horizon_steps})")
+            raise InputError(f"{group}: plan_mps shape {plan_mps.shape}, need ({n}+, {horizon_steps})")
         plan = np.asarray(plan_mps[:n], dtype=np.float64)
         check_speeds_mps(plan, f"{group}: plan_mps")
     return Windows(

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from tracked_ems.ems.forecast import RoadEstimate, demand_forecast_w, estimate_road
 from tracked_ems.ems.strategy import EmsInputs, Mode, Strategy
+from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.model.vehicle import step_demand_w
 from tracked_ems.prediction.base import Predictor
@@ -63,7 +64,7 @@ class PredictedDemand:
 
     def __init__(self, drive: Drive, predictor: Predictor, horizon_steps: int) -> None:
         if drive.horizon_steps < max(horizon_steps, predictor.horizon_steps):
-            raise ValueError(f"drive has plans of {drive.horizon_steps} steps, need {horizon_steps} "
+            raise InputError(f"drive has plans of {drive.horizon_steps} steps, need {horizon_steps} "
                              f"(MPC) and {predictor.horizon_steps} (predictor)")
         self.horizon_steps = horizon_steps
         self.predictor_name = predictor.name
@@ -162,6 +163,6 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
         records.append(record)
         modes.append(decision.mode)
     if not records:
-        raise ValueError(f"{drive.name}: the drive has no steps")
+        raise InputError(f"{drive.name}: the drive has no steps")
     return RunResult(drive.name, strategy.name, records, modes, solve, state.soc, time.perf_counter() - started,
                      charge_value_g_per_soc)

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.params import VehicleParams
 from tracked_ems.model.vehicle import demand_power_w
 
@@ -93,19 +94,19 @@ class Segment:
 
     def validate(self, where: str) -> None:
         if not (math.isfinite(self.length_m) and self.length_m > 0.0):
-            raise ValueError(f"{where}: length_m must be > 0, got {self.length_m!r}")
+            raise InputError(f"{where}: length_m must be > 0, got {self.length_m!r}")
         for label, kappa in (("curvature_1pm", self.curvature_1pm), ("curvature_end_1pm", self.kappa_end_1pm)):
             if not (math.isfinite(kappa) and abs(kappa) <= CURVATURE_MAX_1PM):
-                raise ValueError(f"{where}: |{label}| must be <= {CURVATURE_MAX_1PM} 1/m, got {kappa!r}")
+                raise InputError(f"{where}: |{label}| must be <= {CURVATURE_MAX_1PM} 1/m, got {kappa!r}")
         for label, grade in (("grade_rad", self.grade_rad), ("grade_end_rad", self.grade_end)):
             if not (math.isfinite(grade) and abs(grade) <= GRADE_MAX_RAD):
-                raise ValueError(f"{where}: |{label}| must be <= {GRADE_MAX_RAD} rad, got {grade!r}")
+                raise InputError(f"{where}: |{label}| must be <= {GRADE_MAX_RAD} rad, got {grade!r}")
         if not (0.0 <= self.rolling_resistance <= 1.0):
-            raise ValueError(f"{where}: rolling_resistance must be in [0, 1], got {self.rolling_resistance!r}")
+            raise InputError(f"{where}: rolling_resistance must be in [0, 1], got {self.rolling_resistance!r}")
         if not (math.isfinite(self.v_max_mps) and self.v_max_mps > 0.0):
-            raise ValueError(f"{where}: v_max_mps must be > 0, got {self.v_max_mps!r}")
+            raise InputError(f"{where}: v_max_mps must be > 0, got {self.v_max_mps!r}")
         if not (math.isfinite(self.stop_s) and self.stop_s >= 0.0):
-            raise ValueError(f"{where}: stop_s must be >= 0, got {self.stop_s!r}")
+            raise InputError(f"{where}: stop_s must be >= 0, got {self.stop_s!r}")
 
 
 def straight(name: str, length_m: float, **ground: float) -> Segment:
@@ -116,7 +117,7 @@ def straight(name: str, length_m: float, **ground: float) -> Segment:
 def arc(name: str, radius_m: float, turn_deg: float, **ground: float) -> Segment:
     """A circular arc of ``radius_m`` turning ``turn_deg`` (+ = left, - = right)."""
     if not (math.isfinite(radius_m) and radius_m > 0.0) or turn_deg == 0.0:
-        raise ValueError(f"arc {name}: needs radius_m > 0 and a non-zero turn, got {radius_m!r}, {turn_deg!r}")
+        raise InputError(f"arc {name}: needs radius_m > 0 and a non-zero turn, got {radius_m!r}, {turn_deg!r}")
     kappa = math.copysign(1.0 / radius_m, turn_deg)
     return Segment(name, radius_m * math.radians(abs(turn_deg)), kappa, **ground)
 
@@ -126,7 +127,7 @@ def curve(name: str, radius_m: float, turn_deg: float, transition_m: float, **gr
     kappa = math.copysign(1.0 / radius_m, turn_deg)
     arc_turn_rad = math.radians(abs(turn_deg)) - transition_m / radius_m  # each clothoid turns L / (2 R)
     if arc_turn_rad <= 0.0:
-        raise ValueError(f"curve {name}: transitions of {transition_m} m turn more than {turn_deg} deg at R {radius_m}")
+        raise InputError(f"curve {name}: transitions of {transition_m} m turn more than {turn_deg} deg at R {radius_m}")
     return [
         Segment(f"{name}_in", transition_m, 0.0, kappa, **ground),
         Segment(f"{name}", radius_m * arc_turn_rad, kappa, **ground),
@@ -137,7 +138,7 @@ def curve(name: str, radius_m: float, turn_deg: float, transition_m: float, **gr
 def stops(name: str, lengths_m: Sequence[float], dwells_s: Sequence[float], **ground: float) -> list[Segment]:
     """Straight stop-and-go stretch: sections of ``lengths_m``, each ending at a stop of ``dwells_s``."""
     if len(lengths_m) != len(dwells_s):
-        raise ValueError(f"stops {name}: {len(lengths_m)} lengths but {len(dwells_s)} dwell times")
+        raise InputError(f"stops {name}: {len(lengths_m)} lengths but {len(dwells_s)} dwell times")
     return [Segment(f"{name}_{i + 1}", length, stop_s=dwell, **ground)
             for i, (length, dwell) in enumerate(zip(lengths_m, dwells_s))]
 
@@ -240,11 +241,11 @@ def _positions(segment: Segment, x0_m: float, y0_m: float, heading0_rad: float,
 def course_points(spec: CourseSpec, vehicle: VehicleParams) -> CoursePoints:
     """Sample a course into path points with grade, rolling resistance, speed limit and stops."""
     if not spec.segments:
-        raise ValueError(f"course {spec.name}: has no segments")
+        raise InputError(f"course {spec.name}: has no segments")
     for i, segment in enumerate(spec.segments):
         segment.validate(f"course {spec.name}, segment {i} ({segment.name})")
     if spec.segments[-1].stop_s != 0.0:
-        raise ValueError(f"course {spec.name}: the last segment ends the course; give it stop_s=0")
+        raise InputError(f"course {spec.name}: the last segment ends the course; give it stop_s=0")
     last = len(spec.segments) - 1
     s_parts, x_parts, y_parts, th_parts = [], [], [], []
     # Where each point lies when reached from behind (left) and when left forwards (right):
@@ -298,7 +299,7 @@ def course_points(spec: CourseSpec, vehicle: VehicleParams) -> CoursePoints:
     slow = v_max < spec.min_speed_limit_mps
     if slow.any():
         bad = spec.segments[int(seg_r[int(np.argmax(slow))])]
-        raise ValueError(f"course {spec.name}, segment {bad.name}: speed limit {float(v_max[slow][0]):.1f} m/s "
+        raise InputError(f"course {spec.name}, segment {bad.name}: speed limit {float(v_max[slow][0]):.1f} m/s "
                          f"< {spec.min_speed_limit_mps} m/s (the {spec.sustained_power_max_w / 1e3:.0f} kW "
                          "budget cannot hold more there)")
     return CoursePoints(

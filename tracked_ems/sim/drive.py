@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tracked_ems.ems.forecast import RoadPreview
+from tracked_ems.errors import InputError
 from tracked_ems.model.params import VehicleParams, load_powertrain_params
 from tracked_ems.planning.curvature import path_geometry
 from tracked_ems.planning.local_planner import LocalPlanner, stops_from_dwell
@@ -86,9 +87,9 @@ class Drive:
 def _check_plan(plan_speeds_mps: ArrayLike, horizon_steps: int) -> FloatArray:
     plan = np.asarray(plan_speeds_mps, dtype=np.float64).reshape(-1)
     if plan.size < 1:
-        raise ValueError("plan_speeds_mps is empty: need at least the speed at t + dt")
+        raise InputError("plan_speeds_mps is empty: need at least the speed at t + dt")
     if not np.all(np.isfinite(plan)) or np.any(plan < 0.0):
-        raise ValueError(f"plan_speeds_mps must be finite and >= 0, got {plan}")
+        raise InputError(f"plan_speeds_mps must be finite and >= 0, got {plan}")
     return plan[:horizon_steps]
 
 
@@ -137,9 +138,9 @@ class PathDriver:
         vehicle: VehicleParams | None = None,
     ) -> None:
         if laps < 1:
-            raise ValueError(f"laps must be >= 1, got {laps}")
+            raise InputError(f"laps must be >= 1, got {laps}")
         if not dt_s > 0.0 or horizon_steps < 1:
-            raise ValueError(f"need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
+            raise InputError(f"need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
         self.scenario = scenario
         self.planner_params = planner_params if planner_params is not None else load_planner_params()
         self.params = driver_params if driver_params is not None else load_driver_params()
@@ -150,7 +151,7 @@ class PathDriver:
             scenario.x_m, scenario.y_m, noise_m=pp.path_noise_m, min_segment_m=pp.min_segment_m
         )
         if laps > 1 and not geometry.closed:
-            raise ValueError(f"{scenario.name}: laps={laps} needs a closed path (this one is open)")
+            raise InputError(f"{scenario.name}: laps={laps} needs a closed path (this one is open)")
         self.geometry = geometry
         self.laps = laps
         v_max = None if scenario.v_max_mps is None else geometry.per_point(scenario.v_max_mps, "v_max_mps")
@@ -330,7 +331,7 @@ class PathDriver:
         end of the route the path ends at the vehicle.
         """
         if not ahead_m > 0.0 or behind_m < 0.0:
-            raise ValueError(f"local_path: need ahead_m > 0 and behind_m >= 0, got {ahead_m}, {behind_m}")
+            raise InputError(f"local_path: need ahead_m > 0 and behind_m >= 0, got {ahead_m}, {behind_m}")
         g = self.geometry
         n = g.n_points
         offsets = g.length_m * np.arange(self.laps)
@@ -393,7 +394,7 @@ class TraceDriver:
         vehicle: VehicleParams | None = None,
     ) -> None:
         if not dt_s > 0.0 or horizon_steps < 1:
-            raise ValueError(f"need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
+            raise InputError(f"need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
         self.scenario = scenario
         self.planner_params = planner_params if planner_params is not None else load_planner_params()
         # a recorded trace already holds the driver's reactions: no extra obstacles
@@ -492,7 +493,7 @@ def drive_scenario(
     limit = driver.max_steps()
     while not state.done:
         if len(plans) >= limit:
-            raise ValueError(f"{scenario.name}: the vehicle did not reach the end within {limit} steps")
+            raise InputError(f"{scenario.name}: the vehicle did not reach the end within {limit} steps")
         plan = driver.plan_speeds_mps(state)
         plans.append(plan)
         state = driver.step(state, plan)

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from scipy.signal import lfilter
 
 from tracked_ems.config import load_params
+from tracked_ems.errors import InputError
 from tracked_ems.model.params import VehicleParams
 from tracked_ems.model.vehicle import max_acceleration_mps2
 
@@ -56,7 +57,7 @@ class DriverParams:
 
     def __post_init__(self) -> None:
         if self.substeps < 1:
-            raise ValueError(f"driver.substeps must be >= 1, got {self.substeps}")
+            raise InputError(f"driver.substeps must be >= 1, got {self.substeps}")
         positive = (
             "tracking_time_constant_s",
             "accel_max_mps2",
@@ -69,7 +70,7 @@ class DriverParams:
         )
         for name in positive:
             if not getattr(self, name) > 0.0:
-                raise ValueError(f"driver.{name} must be > 0, got {getattr(self, name)}")
+                raise InputError(f"driver.{name} must be > 0, got {getattr(self, name)}")
         non_negative = (
             "feedforward_gain",
             "integral_gain_per_s2",
@@ -81,11 +82,11 @@ class DriverParams:
         )
         for name in non_negative:
             if not getattr(self, name) >= 0.0:
-                raise ValueError(f"driver.{name} must be >= 0, got {getattr(self, name)}")
+                raise InputError(f"driver.{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.obstacle_speed_min_mps <= self.obstacle_speed_max_mps:
-            raise ValueError("driver: need 0 <= obstacle_speed_min_mps <= obstacle_speed_max_mps")
+            raise InputError("driver: need 0 <= obstacle_speed_min_mps <= obstacle_speed_max_mps")
         if not 0.0 < self.obstacle_length_min_m <= self.obstacle_length_max_m:
-            raise ValueError("driver: need 0 < obstacle_length_min_m <= obstacle_length_max_m")
+            raise InputError("driver: need 0 < obstacle_length_min_m <= obstacle_length_max_m")
 
 
 def load_driver_params(path: Path | None = None) -> DriverParams:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.model.vehicle import max_acceleration_mps2, step_demand_w
@@ -65,7 +66,7 @@ class Plant:
 
     def __init__(self, powertrain: Powertrain, dt_s: float = 1.0) -> None:
         if not dt_s > 0:
-            raise ValueError(f"plant step dt_s must be > 0, got {dt_s}")
+            raise InputError(f"plant step dt_s must be > 0, got {dt_s}")
         self.powertrain = powertrain
         self.dt_s = dt_s
 

@@ -11,6 +11,7 @@ from tracked_ems.ems.ecms import Ecms
 from tracked_ems.ems.global_dp import GlobalDp, GlobalDpParams
 from tracked_ems.ems.mpc import Mpc, MpcParams, charge_value_g_per_soc, load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule
+from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.prediction.registry import load_predictor
 from tracked_ems.sim.closed_loop import OracleDemand, PredictedDemand, RunResult, drive_demand_w, run_drive
@@ -119,4 +120,4 @@ def run_strategy(
         return run_ecms(drive, powertrain)
     if name == "global-dp":
         return run_global_dp(drive, powertrain)
-    raise ValueError(f"unknown strategy {name!r}, expected one of {', '.join(STRATEGIES)}")
+    raise InputError(f"unknown strategy {name!r}, expected one of {', '.join(STRATEGIES)}")

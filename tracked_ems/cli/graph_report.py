@@ -1,6 +1,6 @@
 """A node-graph run's results: the summary plant_sim writes, and the table and figures of scripts/demo.sh.
 
-    python -m tracked_ems.nodes.graph_report --run out/demo [--offline out/demo/offline.json
+    python -m tracked_ems.cli.graph_report --run out/demo [--offline out/demo/offline.json
         --offline-trace out/demo/offline_trace.csv]
 
 Reads the run's summary.json and trace.csv (written by plant_sim), prints a table (fuel,

@@ -1,4 +1,4 @@
-"""Message <-> core conversion (tracked_ems/nodes/convert.py): round trips, hand-computed values,
+"""Message <-> core conversion (tracked_ems/ros/convert.py): round trips, hand-computed values,
 bad input rejected with the field named, and rosbags messages read like rclpy ones."""
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (
 from tracked_ems.ems.forecast import road_preview  # noqa: E402
 from tracked_ems.ems.strategy import Decision, Mode  # noqa: E402
 from tracked_ems.model.genset import GensetSetpoint  # noqa: E402
-from tracked_ems.nodes import convert  # noqa: E402
 from tracked_ems.planning.resample import planned_speeds_mps  # noqa: E402
 from tracked_ems.planning.speed_planner import SpeedProfile  # noqa: E402
+from tracked_ems.ros import convert  # noqa: E402
 
 
 def core_profile(v: list[float], t: list[float], ends_at_stop: bool = False) -> SpeedProfile:

@@ -19,13 +19,14 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 
-from tracked_ems.nodes import common, convert
-from tracked_ems.nodes.common import GraphNode, run_node
-from tracked_ems.nodes.parameters import PREDICTOR_SPECS, TIMING_SPECS, DataclassParameters, NodeTiming
+from tracked_ems.errors import InputError
 from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PredictorParams, load_predictor_params
 from tracked_ems.prediction.registry import load_predictor
+from tracked_ems.ros import convert, topics
+from tracked_ems.ros.node import GraphNode, run_node
+from tracked_ems.ros.parameters import PREDICTOR_SPECS, TIMING_SPECS, DataclassParameters, NodeTiming
 from tracked_ems_msgs.msg import SpeedProfile, VelocityForecast
 
 WATCHDOG_PERIOD_S = 0.02
@@ -44,9 +45,9 @@ class VelocityPredictorNode(GraphNode):
         self.last: tuple[float, VelocityForecast] | None = None
         self.profile_seen = False
         self.predict_time_s = 0.0
-        self.pub = self.create_publisher(VelocityForecast, common.TOPIC_FORECAST, common.QOS_COMMAND)
-        self.subscribe(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_STATE)
-        self.subscribe(SpeedProfile, common.TOPIC_PROFILE, self.on_profile, common.QOS_COMMAND)
+        self.pub = self.create_publisher(VelocityForecast, topics.TOPIC_FORECAST, topics.QOS_COMMAND)
+        self.subscribe(Odometry, topics.TOPIC_ODOM, self.on_odom, topics.QOS_STATE)
+        self.subscribe(SpeedProfile, topics.TOPIC_PROFILE, self.on_profile, topics.QOS_COMMAND)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "no odometry yet")
         self.log.info(f"predictor {self.predictor.name}: H_h {self.params.history_steps}, H_p "
@@ -72,7 +73,7 @@ class VelocityPredictorNode(GraphNode):
         if self.history:
             last_t = self.history[-1][0]
             if odom.t_s < last_t - tol:
-                raise ValueError(f"odometry stamp {odom.t_s:.3f} s is before the last sample's {last_t:.3f} s")
+                raise InputError(f"odometry stamp {odom.t_s:.3f} s is before the last sample's {last_t:.3f} s")
             if odom.t_s < last_t + self.params.dt_s - tol:
                 if self.last is not None and abs(self.last[0] - odom.t_s) <= tol:
                     self.publish(self.pub, self.last[1])  # the same sample again: resend its forecast
@@ -84,7 +85,7 @@ class VelocityPredictorNode(GraphNode):
     def on_profile(self, msg: SpeedProfile) -> None:
         sample = convert.speed_profile_from_msg(msg)
         if self.profile is not None and sample.t_s < self.profile.t_s - convert.STAMP_TOLERANCE_S:
-            raise ValueError(f"speed profile stamp {sample.t_s:.3f} s is before the last {self.profile.t_s:.3f} s")
+            raise InputError(f"speed profile stamp {sample.t_s:.3f} s is before the last {self.profile.t_s:.3f} s")
         self.profile, self.profile_seen = sample, True
         self.try_forecast()
 

@@ -1,27 +1,18 @@
-"""What every node of the graph shares: named QoS profiles, parameters with validation on set,
-throttled warnings, /diagnostics, guarded publishing and a main() that stops cleanly.
-
-QoS per topic (DESIGN.md "Topics"), all reliable, keep-last (a slow reader never blocks a writer):
-
-- QOS_STATE (/vehicle/odom, /vehicle/battery, /vehicle/genset_state): volatile, depth 10. Not
-  the best-effort sensor-data profile: it may drop samples, and the lockstep simulation, the
-  predictor's history and the EMS's input ages need every one.
-- QOS_LATCHED (/planning/local_path, /planning/local_path_speed_limits): transient local,
-  depth 1: a node that (re)starts gets the current path at once.
-- QOS_COMMAND (/planning/speed_profile, /ems/velocity_forecast, /ems/genset_setpoint,
-  /ems/decision): volatile, depth 10: every plan, forecast and setpoint arrives; an old one is
-  worthless to a late joiner.
-- QOS_CLOCK (/clock): volatile, depth 1; matches rclpy's best-effort /clock reader.
-- QOS_DIAGNOSTICS (/diagnostics): volatile, depth 10, as diagnostic_updater.
-"""
+"""The node base every node uses: parameters from dataclasses with validation on set,
+throttled warnings, /diagnostics, guarded callbacks and publishing, and a main loop that stops
+cleanly on SIGINT/SIGTERM."""
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
+import traceback
 from collections.abc import Callable, Sequence
+from types import FrameType
 from typing import Any, TypeVar
 
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
@@ -31,39 +22,18 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
 from rclpy.timer import Timer
 from rclpy.utilities import try_shutdown
 
-from tracked_ems.nodes.convert import diagnostic_status
-from tracked_ems.nodes.lifecycle import init_ros
-from tracked_ems.nodes.parameters import DataclassParameters, ParamSpec
+from tracked_ems.errors import InputError
+from tracked_ems.ros import topics
+from tracked_ems.ros.convert import diagnostic_status
+from tracked_ems.ros.parameters import DataclassParameters, ParamSpec
 
 T = TypeVar("T")
 
-
-def _qos(depth: int, durability: DurabilityPolicy) -> QoSProfile:
-    return QoSProfile(  # type: ignore[no-untyped-call]
-        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
-
-
-QOS_STATE = _qos(10, DurabilityPolicy.VOLATILE)
-QOS_LATCHED = _qos(1, DurabilityPolicy.TRANSIENT_LOCAL)
-QOS_COMMAND = _qos(10, DurabilityPolicy.VOLATILE)
-QOS_CLOCK = _qos(1, DurabilityPolicy.VOLATILE)
-QOS_DIAGNOSTICS = _qos(10, DurabilityPolicy.VOLATILE)
-
-TOPIC_PATH = "/planning/local_path"
-TOPIC_SPEED_LIMITS = "/planning/local_path_speed_limits"
-TOPIC_ODOM = "/vehicle/odom"
-TOPIC_BATTERY = "/vehicle/battery"
-TOPIC_GENSET_STATE = "/vehicle/genset_state"
-TOPIC_PROFILE = "/planning/speed_profile"
-TOPIC_FORECAST = "/ems/velocity_forecast"
-TOPIC_SETPOINT = "/ems/genset_setpoint"
-TOPIC_DECISION = "/ems/decision"
-TOPIC_DIAGNOSTICS = "/diagnostics"
-TOPIC_CLOCK = "/clock"
 
 WARN_THROTTLE_S = 5.0
 STEADY = ClockType.STEADY_TIME
@@ -83,7 +53,7 @@ class GraphNode(Node):
         self._last_warned: dict[str, float] = {}
         self.status_level = DiagnosticStatus.OK
         self.status_message = "starting"
-        self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_DIAGNOSTICS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, topics.QOS_DIAGNOSTICS)
         self._diag_timer = self.wall_timer(diagnostics_period_s, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._parameters_set)
@@ -101,7 +71,7 @@ class GraphNode(Node):
             if changed:
                 try:
                     group.build(changed)
-                except ValueError as exc:
+                except InputError as exc:
                     self.warn("parameters", f"rejected parameter change {changed}: {exc}")
                     return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -143,17 +113,18 @@ class GraphNode(Node):
         self.counters[key] = self.counters.get(key, 0) + n
 
     def guarded(self, callback: Callable[..., None], topic: str) -> Callable[..., None]:
-        """``callback`` that never raises: bad input (ValueError) and bugs are warned about and counted."""
+        """``callback`` that never raises: bad input (InputError) is warned about; anything else is a bug,
+        logged with its traceback; both are counted."""
 
         def wrapper(*args: Any) -> None:
             if self.stopping:
                 return
             try:
                 callback(*args)
-            except ValueError as exc:
+            except InputError as exc:
                 self.bad_input(topic, exc)
             except Exception as exc:  # noqa: BLE001 - a node must not die on one message
-                self.warn(f"error {topic}", f"{topic}: {type(exc).__name__}: {exc}")
+                self.warn(f"error {topic}", f"{topic}: bug: {type(exc).__name__}: {exc}\n{traceback.format_exc()}")
                 self.count("errors")
 
         return wrapper
@@ -192,12 +163,27 @@ def undeclared_overrides(node: Node) -> list[str]:
     return sorted(name for name in getattr(node, "_parameter_overrides", {}) if not node.has_parameter(name))
 
 
+
+def init_ros(args: list[str] | None = None) -> list[int]:
+    """rclpy.init without rclpy's signal handlers; SIGINT/SIGTERM are appended to the returned list,
+    which the node's loop polls so it can finish its work (flush a bag, publish a last state)."""
+    rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        stop.append(signum)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return stop
+
+
 def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
     """Create the node, spin until SIGINT/SIGTERM or the node finishes, shut down cleanly."""
     stop = init_ros(args)
     try:
         node = factory()
-    except (ValueError, ParameterException) as exc:
+    except (InputError, ParameterException) as exc:
         print(f"error: {exc}", file=sys.stderr)
         try_shutdown()
         return 2

@@ -41,6 +41,7 @@ from sensor_msgs.msg import BatteryState, PointCloud2, PointField
 
 from tracked_ems.ems.forecast import Road
 from tracked_ems.ems.strategy import Decision, Mode
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
 from tracked_ems.planning.speed_planner import SpeedProfile as CoreProfile
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
@@ -59,7 +60,7 @@ def stamp_to_s(stamp: Any) -> float:
 def time_msg(t_s: float) -> Time:
     """Seconds -> builtin_interfaces/Time (rounded to the nanosecond)."""
     if not (math.isfinite(t_s) and t_s >= 0.0):
-        raise ValueError(f"stamp must be finite and >= 0 s, got {t_s!r}")
+        raise InputError(f"stamp must be finite and >= 0 s, got {t_s!r}")
     total_ns = int(round(t_s * 1e9))
     return Time(sec=total_ns // 1_000_000_000, nanosec=total_ns % 1_000_000_000)
 
@@ -78,22 +79,22 @@ def float_array(values: ArrayLike) -> array.array[float]:
 def _floats(values: Any, where: str, *, non_negative: bool = False, allow_empty: bool = True) -> FloatArray:
     arr = np.asarray(values, dtype=np.float64).reshape(-1)
     if not allow_empty and arr.size == 0:
-        raise ValueError(f"{where} is empty")
+        raise InputError(f"{where} is empty")
     bad = ~np.isfinite(arr)
     if bad.any():
-        raise ValueError(f"{where}[{int(np.argmax(bad))}] is {arr[bad][0]} (must be finite)")
+        raise InputError(f"{where}[{int(np.argmax(bad))}] is {arr[bad][0]} (must be finite)")
     if non_negative and np.any(arr < 0.0):
         i = int(np.argmax(arr < 0.0))
-        raise ValueError(f"{where}[{i}] is {arr[i]} (must be >= 0)")
+        raise InputError(f"{where}[{i}] is {arr[i]} (must be >= 0)")
     return arr
 
 
 def _finite(value: float, where: str, *, non_negative: bool = False) -> float:
     x = float(value)
     if not math.isfinite(x):
-        raise ValueError(f"{where} is {x} (must be finite)")
+        raise InputError(f"{where} is {x} (must be finite)")
     if non_negative and x < 0.0:
-        raise ValueError(f"{where} is {x} (must be >= 0)")
+        raise InputError(f"{where} is {x} (must be >= 0)")
     return x
 
 
@@ -137,7 +138,7 @@ def path_from_msg(msg: Any) -> PathSample:
     """Points of a local path; at least two, finite."""
     poses = list(msg.poses)
     if len(poses) < 2:
-        raise ValueError(f"local path has {len(poses)} pose(s), needs at least 2")
+        raise InputError(f"local path has {len(poses)} pose(s), needs at least 2")
     x = _floats([p.pose.position.x for p in poses], "path.poses.x")
     y = _floats([p.pose.position.y for p in poses], "path.poses.y")
     t = stamp_to_s(msg.header.stamp)
@@ -170,7 +171,7 @@ def path_attributes_msg(attributes: PathAttributes, frame_id: str) -> PointCloud
     columns = {k: np.asarray(v, dtype="<f8").reshape(-1) for k, v in attributes.columns().items()}
     n = attributes.size or 0
     if any(c.size != n for c in columns.values()):
-        raise ValueError(f"path attributes: columns of different lengths {[c.size for c in columns.values()]}")
+        raise InputError(f"path attributes: columns of different lengths {[c.size for c in columns.values()]}")
     msg = PointCloud2()
     msg.header.stamp = time_msg(attributes.t_s)
     msg.header.frame_id = frame_id
@@ -186,10 +187,10 @@ def path_attributes_from_msg(msg: Any) -> PathAttributes:
     fields = list(msg.fields)
     step, n = int(msg.point_step), int(msg.width) * int(msg.height)
     if bool(msg.is_bigendian):
-        raise ValueError("path attributes: big-endian data")
+        raise InputError("path attributes: big-endian data")
     data = msg.data if isinstance(msg.data, bytes) else np.asarray(msg.data, dtype=np.uint8).tobytes()
     if len(data) != step * n:
-        raise ValueError(f"path attributes: {len(data)} data bytes for {n} points of {step} bytes")
+        raise InputError(f"path attributes: {len(data)} data bytes for {n} points of {step} bytes")
     raw = np.frombuffer(data, dtype=np.uint8).reshape(n, step) if step else np.zeros((n, 0), np.uint8)
     values: dict[str, FloatArray] = {}
     for f in fields:
@@ -197,11 +198,11 @@ def path_attributes_from_msg(msg: Any) -> PathAttributes:
         if name not in ATTRIBUTE_FIELDS:
             continue
         if int(f.datatype) != PointField.FLOAT64 or int(f.count) != 1 or offset < 0 or offset + 8 > step:
-            raise ValueError(f"path attributes: field {name} must be one FLOAT64 inside point_step")
+            raise InputError(f"path attributes: field {name} must be one FLOAT64 inside point_step")
         column = np.ascontiguousarray(raw[:, offset:offset + 8]).view("<f8").reshape(-1).astype(np.float64)
         values[name] = _floats(column, f"path attributes {name}", non_negative=name == "v_max_mps")
     if "s_m" in values and np.any(np.diff(values["s_m"]) <= 0.0):
-        raise ValueError("path attributes: s_m must increase strictly")
+        raise InputError("path attributes: s_m must increase strictly")
     return PathAttributes(stamp_to_s(msg.header.stamp), **values)
 
 
@@ -268,7 +269,7 @@ def battery_msg(t_s: float, soc: float, voltage_v: float, p_batt_w: float, capac
 def battery_from_msg(msg: Any) -> BatterySample:
     soc = float(msg.percentage)
     if not (math.isfinite(soc) and 0.0 <= soc <= 1.0):
-        raise ValueError(f"battery.percentage (SOC) is {soc}, must be in [0, 1]")
+        raise InputError(f"battery.percentage (SOC) is {soc}, must be in [0, 1]")
     voltage, current = float(msg.voltage), float(msg.current)
     power = -voltage * current if math.isfinite(voltage) and math.isfinite(current) and voltage > 0.0 else None
     return BatterySample(stamp_to_s(msg.header.stamp), soc, power)
@@ -367,12 +368,12 @@ def speed_profile_from_msg(msg: Any) -> ProfileSample:
     arrays = {n: _floats(getattr(msg, n), f"speed_profile.{n}", allow_empty=False) for n in names}
     sizes = {n: a.size for n, a in arrays.items()}
     if len(set(sizes.values())) != 1 or sizes["t_s"] < 2:
-        raise ValueError(f"speed_profile: arrays need one common length >= 2, got {sizes}")
+        raise InputError(f"speed_profile: arrays need one common length >= 2, got {sizes}")
     s, v, a, t = arrays["s_m"], arrays["v_mps"], arrays["a_mps2"], arrays["t_s"]
     if np.any(v < 0.0):
-        raise ValueError(f"speed_profile.v_mps[{int(np.argmax(v < 0.0))}] is negative")
+        raise InputError(f"speed_profile.v_mps[{int(np.argmax(v < 0.0))}] is negative")
     if t[0] != 0.0 or np.any(np.diff(t) < 0.0) or np.any(np.diff(s) < 0.0):
-        raise ValueError("speed_profile: t_s must start at 0 and t_s, s_m must not decrease")
+        raise InputError("speed_profile: t_s must start at 0 and t_s, s_m must not decrease")
     dt = _finite(msg.dt_s, "speed_profile.dt_s", non_negative=True)
     a0 = float(msg.a_now_mps2) if math.isfinite(float(msg.a_now_mps2)) else 0.0
     profile = CoreProfile(s, v, a, t, arrays["curvature_1pm"], v.copy(), int(msg.iterations), bool(msg.converged),
@@ -407,10 +408,10 @@ def forecast_msg(sample: ForecastSample, valid: bool = True, invalid_reason: str
 def forecast_from_msg(msg: Any) -> ForecastSample:
     """A usable forecast; one marked invalid raises ValueError with its reason."""
     if not bool(msg.valid):
-        raise ValueError(f"forecast marked invalid: {msg.invalid_reason or 'no reason given'}")
+        raise InputError(f"forecast marked invalid: {msg.invalid_reason or 'no reason given'}")
     dt = _finite(msg.dt_s, "forecast.dt_s")
     if dt <= 0.0:
-        raise ValueError(f"forecast.dt_s is {dt}, must be > 0")
+        raise InputError(f"forecast.dt_s is {dt}, must be > 0")
     return ForecastSample(
         stamp_to_s(msg.header.stamp), str(msg.predictor), dt,
         _finite(msg.v_now_mps, "forecast.v_now_mps", non_negative=True),
@@ -441,7 +442,7 @@ def setpoint_msg(decision: Decision, t_s: float, genset_power_w: float) -> Gense
 def setpoint_from_msg(msg: Any) -> SetpointSample:
     mode = int(msg.mode)
     if mode not in {m.value for m in Mode}:
-        raise ValueError(f"genset_setpoint.mode {mode} is not a known MODE_*")
+        raise InputError(f"genset_setpoint.mode {mode} is not a known MODE_*")
     setpoint = CoreSetpoint(_finite(msg.engine_speed_rpm, "genset_setpoint.engine_speed_rpm", non_negative=True),
                             _finite(msg.generator_torque_nm, "genset_setpoint.generator_torque_nm"))
     return SetpointSample(stamp_to_s(msg.header.stamp), setpoint, Mode(mode), float(msg.genset_power_w))
@@ -474,7 +475,7 @@ def decision_from_msg(msg: Any) -> Decision:
     """The decision as the core type (for replay and reports)."""
     mode = int(msg.mode)
     if mode not in {m.value for m in Mode}:
-        raise ValueError(f"ems_decision.mode {mode} is not a known MODE_*")
+        raise InputError(f"ems_decision.mode {mode} is not a known MODE_*")
     speeds = np.asarray(msg.engine_speed_plan_rpm, dtype=np.float64)
     torques = np.asarray(msg.generator_torque_plan_nm, dtype=np.float64)
     powers = np.asarray(msg.genset_power_plan_w, dtype=np.float64)

@@ -19,6 +19,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 
 from tracked_ems.config import from_mapping, load_params
+from tracked_ems.errors import InputError
 from tracked_ems.prediction.params import PREDICTOR_NAMES
 
 T = TypeVar("T")
@@ -47,9 +48,9 @@ class NodeTiming:
         for f in fields(self):
             value = getattr(self, f.name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"node.{f.name} must be >= 0, got {value!r}")
+                raise InputError(f"node.{f.name} must be >= 0, got {value!r}")
         if self.diagnostics_period_s <= 0.0:
-            raise ValueError(f"node.diagnostics_period_s must be > 0, got {self.diagnostics_period_s!r}")
+            raise InputError(f"node.diagnostics_period_s must be > 0, got {self.diagnostics_period_s!r}")
 
 
 @dataclass(frozen=True)
@@ -77,18 +78,18 @@ class PlantSimParams:
 
     def __post_init__(self) -> None:
         if not self.scenario:
-            raise ValueError("plant_sim.scenario is empty")
+            raise InputError("plant_sim.scenario is empty")
         if self.laps < 1 or self.horizon_steps == 1 or self.horizon_steps < 0 or self.seed < 0:
-            raise ValueError("plant_sim: need laps >= 1, horizon_steps 0 or >= 2, seed >= 0")
+            raise InputError("plant_sim: need laps >= 1, horizon_steps 0 or >= 2, seed >= 0")
         for name in ("dt_s", "step_timeout_s", "republish_s", "path_ahead_m", "path_republish_m",
                      "diagnostics_period_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"plant_sim.{name} must be > 0, got {value!r}")
+                raise InputError(f"plant_sim.{name} must be > 0, got {value!r}")
         for name in ("rate", "duration_s", "startup_wait_s", "profile_wait_s", "path_behind_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"plant_sim.{name} must be >= 0, got {value!r}")
+                raise InputError(f"plant_sim.{name} must be >= 0, got {value!r}")
 
 
 def load_plant_sim_params() -> PlantSimParams:
@@ -211,7 +212,7 @@ class DataclassParameters(Generic[T]):
         self.names = {f"{prefix}{f.name}": f.name for f in fields(cls)}  # type: ignore[arg-type]
         missing = sorted(set(self.names.values()) - set(specs))
         if missing:
-            raise ValueError(f"{cls.__name__}: no parameter description for {', '.join(missing)}")
+            raise InputError(f"{cls.__name__}: no parameter description for {', '.join(missing)}")
         for full, name in self.names.items():
             value = getattr(defaults, name)
             node.declare_parameter(full, value, descriptor(full, value, specs[name]))

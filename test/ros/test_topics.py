@@ -1,20 +1,17 @@
-"""tracked_ems.bags.topics (rclpy-free, for the bag tools) names the same topics and types as
-the node graph (tracked_ems.nodes.common and the messages the nodes use)."""
+"""tracked_ems.ros.topics: every graph topic has a known, importable type and a QoS; the input
+sets are consistent."""
 
 from __future__ import annotations
 
 import pytest
 
-from tracked_ems.bags import topics
 from tracked_ems.bags.typestore import typestore
+from tracked_ems.ros import topics
 
-pytestmark = pytest.mark.replay
 
-
-def test_names_equal_the_graphs() -> None:
-    common = pytest.importorskip("tracked_ems.nodes.common")
-    graph = {getattr(common, name) for name in dir(common) if name.startswith("TOPIC_")}
-    assert set(topics.GRAPH_TOPICS) == graph
+def test_every_topic_constant_is_a_graph_topic() -> None:
+    names = {getattr(topics, name) for name in dir(topics) if name.startswith("TOPIC_")}
+    assert set(topics.GRAPH) == names
 
 
 def test_types_are_known_and_importable() -> None:
@@ -26,5 +23,6 @@ def test_types_are_known_and_importable() -> None:
 
 def test_input_topic_sets() -> None:
     assert set(topics.REQUIRED_INPUT_TOPICS) | topics.OPTIONAL_INPUT_TOPICS == set(topics.INPUT_TOPICS)
-    assert topics.SETPOINT_TOPIC not in topics.INPUT_TOPICS
+    assert topics.TOPIC_SETPOINT not in topics.INPUT_TOPICS
     assert set(topics.INPUT_TOPICS) <= set(topics.GRAPH_TOPICS)
+    assert {topics.TOPIC_PATH, topics.TOPIC_SPEED_LIMITS} == topics.LATCHED_TOPICS

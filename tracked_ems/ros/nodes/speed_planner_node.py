@@ -20,9 +20,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import PointCloud2
 
-from tracked_ems.nodes import common, convert
-from tracked_ems.nodes.common import GraphNode, run_node
-from tracked_ems.nodes.parameters import PLANNER_SPECS, DataclassParameters
+from tracked_ems.errors import InputError
 from tracked_ems.planning.curvature import PathGeometry, arc_length_on_path_m, local_path_geometry
 from tracked_ems.planning.local_planner import (
     LocalPlanner,
@@ -32,6 +30,9 @@ from tracked_ems.planning.local_planner import (
 )
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.speed_planner import SpeedProfile
+from tracked_ems.ros import convert, topics
+from tracked_ems.ros.node import GraphNode, run_node
+from tracked_ems.ros.parameters import PLANNER_SPECS, DataclassParameters
 from tracked_ems_msgs.msg import SpeedProfile as SpeedProfileMsg
 
 
@@ -45,11 +46,11 @@ class SpeedPlannerNode(GraphNode):
         self.planner: LocalPlanner | None = None
         self.previous: tuple[float, SpeedProfile, SpeedProfileMsg] | None = None  # (stamp, plan, message)
         self.s_near: float | None = None
-        self.pub = self.create_publisher(SpeedProfileMsg, common.TOPIC_PROFILE, common.QOS_COMMAND)
+        self.pub = self.create_publisher(SpeedProfileMsg, topics.TOPIC_PROFILE, topics.QOS_COMMAND)
         # created in this order so a path sent before an odometry sample is taken before it
-        self.subscribe(PointCloud2, common.TOPIC_SPEED_LIMITS, self.on_attributes, common.QOS_LATCHED)
-        self.subscribe(Path, common.TOPIC_PATH, self.on_path, common.QOS_LATCHED)
-        self.subscribe(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_STATE)
+        self.subscribe(PointCloud2, topics.TOPIC_SPEED_LIMITS, self.on_attributes, topics.QOS_LATCHED)
+        self.subscribe(Path, topics.TOPIC_PATH, self.on_path, topics.QOS_LATCHED)
+        self.subscribe(Odometry, topics.TOPIC_ODOM, self.on_odom, topics.QOS_STATE)
         self.set_status(DiagnosticStatus.WARN, "no local path yet")
 
     def apply_parameters(self, group: DataclassParameters[PlannerParams]) -> None:
@@ -99,7 +100,7 @@ class SpeedPlannerNode(GraphNode):
                 self.publish(self.pub, last_msg)  # the same sample again: a late subscriber may need the plan
                 return
             if odom.t_s < last_t:
-                raise ValueError(f"odometry stamp {odom.t_s:.3f} s is before the last plan's {last_t:.3f} s")
+                raise InputError(f"odometry stamp {odom.t_s:.3f} s is before the last plan's {last_t:.3f} s")
             if odom.t_s < last_t + 1.0 / self.params.rate_hz - convert.STAMP_TOLERANCE_S:
                 return
         if self.path is None:
@@ -123,7 +124,7 @@ class SpeedPlannerNode(GraphNode):
             a_now = stitched_acceleration_mps2(self.previous[1], odom.t_s - self.previous[0], p.dt_s)
         try:
             profile = planner.plan_from(s_now, odom.v_mps, a_now)
-        except ValueError as exc:
+        except InputError as exc:
             self.warn("replan", f"plan from a = {a_now:.3f} m/s^2 failed ({exc}); replanning from a = 0")
             profile = planner.plan_from(s_now, odom.v_mps, 0.0)
         if self.path.depart_t_s > odom.t_s + convert.STAMP_TOLERANCE_S:

@@ -42,10 +42,12 @@ from tracked_ems.ems.supervisor import (
     forecast_horizon_mps,
     load_supervisor_params,
 )
+from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import load_powertrain
-from tracked_ems.nodes import common, convert
-from tracked_ems.nodes.common import GraphNode, run_node
-from tracked_ems.nodes.parameters import (
+from tracked_ems.planning.resample import planned_speeds_mps
+from tracked_ems.ros import convert, topics
+from tracked_ems.ros.node import GraphNode, run_node
+from tracked_ems.ros.parameters import (
     DP_GRID_SPECS,
     MPC_SPECS,
     RULE_SPECS,
@@ -55,7 +57,6 @@ from tracked_ems.nodes.parameters import (
     NodeTiming,
     load_ems_timing,
 )
-from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
 WATCHDOG_PERIOD_S = 0.02
@@ -87,14 +88,14 @@ class EmsNode(GraphNode):
         self.previous: tuple[float, float] | None = None  # (stamp, speed) of the last decision's state
         self.last: tuple[float, GensetSetpoint, EmsDecision] | None = None
         self.due_since: float | None = None
-        self.set_pub = self.create_publisher(GensetSetpoint, common.TOPIC_SETPOINT, common.QOS_COMMAND)
-        self.dec_pub = self.create_publisher(EmsDecision, common.TOPIC_DECISION, common.QOS_COMMAND)
+        self.set_pub = self.create_publisher(GensetSetpoint, topics.TOPIC_SETPOINT, topics.QOS_COMMAND)
+        self.dec_pub = self.create_publisher(EmsDecision, topics.TOPIC_DECISION, topics.QOS_COMMAND)
         for cls, topic, handler, qos in (
-                (Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_STATE),
-                (BatteryState, common.TOPIC_BATTERY, self.on_battery, common.QOS_STATE),
-                (GensetState, common.TOPIC_GENSET_STATE, self.on_genset, common.QOS_STATE),
-                (SpeedProfile, common.TOPIC_PROFILE, self.on_profile, common.QOS_COMMAND),
-                (VelocityForecast, common.TOPIC_FORECAST, self.on_forecast, common.QOS_COMMAND)):
+                (Odometry, topics.TOPIC_ODOM, self.on_odom, topics.QOS_STATE),
+                (BatteryState, topics.TOPIC_BATTERY, self.on_battery, topics.QOS_STATE),
+                (GensetState, topics.TOPIC_GENSET_STATE, self.on_genset, topics.QOS_STATE),
+                (SpeedProfile, topics.TOPIC_PROFILE, self.on_profile, topics.QOS_COMMAND),
+                (VelocityForecast, topics.TOPIC_FORECAST, self.on_forecast, topics.QOS_COMMAND)):
             self.subscribe(cls, topic, handler, qos)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "waiting for inputs")
@@ -113,7 +114,7 @@ class EmsNode(GraphNode):
     # ---------------------------------------------------------------- inputs
     def _newer(self, old: float | None, new: float, what: str) -> None:
         if old is not None and new < old - TOL:
-            raise ValueError(f"{what} stamp {new:.3f} s is before the previous {old:.3f} s")
+            raise InputError(f"{what} stamp {new:.3f} s is before the previous {old:.3f} s")
 
     def on_odom(self, msg: Odometry) -> None:
         sample = convert.odom_from_msg(msg)
@@ -143,9 +144,9 @@ class EmsNode(GraphNode):
         try:
             sample = convert.forecast_from_msg(msg)
             if abs(sample.dt_s - self.dt) > TOL:
-                raise ValueError(f"forecast dt_s {sample.dt_s} s != control period {self.dt} s")
+                raise InputError(f"forecast dt_s {sample.dt_s} s != control period {self.dt} s")
             self._newer(None if self.forecast is None else self.forecast.t_s, sample.t_s, "forecast")
-        except ValueError as exc:
+        except InputError as exc:
             self.forecast_error = str(exc)
             raise
         self.forecast, self.forecast_error = sample, ""

@@ -8,15 +8,15 @@ import pytest
 
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
 
-from tracked_ems.nodes import convert  # noqa: E402
 from tracked_ems.planning.resample import planned_speeds_mps  # noqa: E402
+from tracked_ems.ros import convert  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def planner_node():
     import rclpy
 
-    from tracked_ems.nodes.speed_planner_node import SpeedPlannerNode
+    from tracked_ems.ros.nodes.speed_planner_node import SpeedPlannerNode
 
     rclpy.init(args=[])
     node = SpeedPlannerNode()

@@ -28,16 +28,17 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2
 
+from tracked_ems.cli.graph_report import charge_value_of_config, run_summary, write_run
 from tracked_ems.ems.mpc import load_mpc_params
 from tracked_ems.ems.strategy import Mode
+from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import load_powertrain
-from tracked_ems.nodes import common, convert
-from tracked_ems.nodes.common import GraphNode, run_node
-from tracked_ems.nodes.graph_report import charge_value_of_config, run_summary, write_run
-from tracked_ems.nodes.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
 from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.prediction.params import load_predictor_params
+from tracked_ems.ros import convert, topics
+from tracked_ems.ros.node import GraphNode, run_node
+from tracked_ems.ros.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.drive import LocalPath, PathDriver, TraceDriver
 from tracked_ems.sim.plant import Plant, Road, StepRecord
@@ -82,17 +83,17 @@ class PlantSimNode(GraphNode):
         self.publish_at: float | None = None
         self.anchor: float | None = None  # wall time of step 0's advance: the schedule of the rate
         self.started_wall = time.monotonic()
-        self.clock_pub = self.create_publisher(Clock, common.TOPIC_CLOCK, common.QOS_CLOCK)
-        self.odom_pub = self.create_publisher(Odometry, common.TOPIC_ODOM, common.QOS_STATE)
-        self.battery_pub = self.create_publisher(BatteryState, common.TOPIC_BATTERY, common.QOS_STATE)
-        self.genset_pub = self.create_publisher(GensetState, common.TOPIC_GENSET_STATE, common.QOS_STATE)
-        self.path_pub = self.create_publisher(PathMsg, common.TOPIC_PATH, common.QOS_LATCHED)
-        self.limits_pub = self.create_publisher(PointCloud2, common.TOPIC_SPEED_LIMITS, common.QOS_LATCHED)
+        self.clock_pub = self.create_publisher(Clock, topics.TOPIC_CLOCK, topics.QOS_CLOCK)
+        self.odom_pub = self.create_publisher(Odometry, topics.TOPIC_ODOM, topics.QOS_STATE)
+        self.battery_pub = self.create_publisher(BatteryState, topics.TOPIC_BATTERY, topics.QOS_STATE)
+        self.genset_pub = self.create_publisher(GensetState, topics.TOPIC_GENSET_STATE, topics.QOS_STATE)
+        self.path_pub = self.create_publisher(PathMsg, topics.TOPIC_PATH, topics.QOS_LATCHED)
+        self.limits_pub = self.create_publisher(PointCloud2, topics.TOPIC_SPEED_LIMITS, topics.QOS_LATCHED)
         self.profile_pub = None if isinstance(self.driver, PathDriver) else self.create_publisher(
-            SpeedProfile, common.TOPIC_PROFILE, common.QOS_COMMAND)
-        self.subscribe(SetpointMsg, common.TOPIC_SETPOINT, self.on_setpoint, common.QOS_COMMAND)
+            SpeedProfile, topics.TOPIC_PROFILE, topics.QOS_COMMAND)
+        self.subscribe(SetpointMsg, topics.TOPIC_SETPOINT, self.on_setpoint, topics.QOS_COMMAND)
         if self.follow:
-            self.subscribe(SpeedProfile, common.TOPIC_PROFILE, self.on_profile, common.QOS_COMMAND)
+            self.subscribe(SpeedProfile, topics.TOPIC_PROFILE, self.on_profile, topics.QOS_COMMAND)
         self.timer = self.wall_timer(1.0, self.on_timer)
         self.timer.cancel()  # type: ignore[no-untyped-call]
         self.log.info(f"{scenario.name}: {type(self.driver).__name__}, dt {p.dt_s} s, rate x{p.rate or 'max'}")
@@ -161,7 +162,7 @@ class PlantSimNode(GraphNode):
         elif sample.t_s < self.t_s:
             self.count("late_setpoints")
         else:
-            raise ValueError(f"setpoint stamped {sample.t_s:.3f} s is ahead of the simulation ({self.t_s:.3f} s)")
+            raise InputError(f"setpoint stamped {sample.t_s:.3f} s is ahead of the simulation ({self.t_s:.3f} s)")
 
     def on_profile(self, msg: SpeedProfile) -> None:
         sample = convert.speed_profile_from_msg(msg)

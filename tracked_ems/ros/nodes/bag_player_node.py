@@ -36,8 +36,9 @@ from rosgraph_msgs.msg import Clock
 
 from tracked_ems.bags.player import NS_PER_S, Playback, PlaybackOptions, TopicQos
 from tracked_ems.bags.reader import BagReader
-from tracked_ems.bags.topics import CLOCK_TOPIC, INPUT_TOPICS, message_class
-from tracked_ems.nodes.lifecycle import init_ros
+from tracked_ems.errors import InputError
+from tracked_ems.ros.node import init_ros
+from tracked_ems.ros.topics import INPUT_TOPICS, TOPIC_CLOCK, message_class
 
 PUBLISHER_DEPTH = 100
 CLOCK_QOS_DEPTH = 10
@@ -74,7 +75,7 @@ class BagPlayerNode(Node):
 
         path = str(self.get_parameter("bag").value)
         if not path:
-            raise ValueError("parameter bag is required (a bag folder or .mcap file)")
+            raise InputError("parameter bag is required (a bag folder or .mcap file)")
         end = float(self.get_parameter("end_offset_s").value)
         options = PlaybackOptions(
             topics=tuple(self.get_parameter("topics").value),
@@ -97,7 +98,7 @@ class BagPlayerNode(Node):
             for topic, msgtype in self.playback.types.items()
         }
         self.clock_pub = (
-            self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS_DEPTH)
+            self.create_publisher(Clock, TOPIC_CLOCK, CLOCK_QOS_DEPTH)
             if self.get_parameter("clock").value
             else None
         )
@@ -197,7 +198,7 @@ def main(args: list[str] | None = None) -> int:
     stop = init_ros(args)
     try:
         node = BagPlayerNode()
-    except ValueError as exc:
+    except InputError as exc:
         print(f"bag_player: error: {exc}", file=sys.stderr)
         try_shutdown()
         return 2
@@ -211,7 +212,7 @@ def main(args: list[str] | None = None) -> int:
             f"played {sum(result['counts'].values())} messages ({counts}), {result['bag_s']:.3f} s of bag "
             f"in {result['wall_s']:.3f} s wall, worst lateness {result['worst_late_s'] * 1e3:.1f} ms"
         )
-    except ValueError as exc:  # the bag turned out damaged past its summary
+    except InputError as exc:  # the bag turned out damaged past its summary
         node.log.error(str(exc))
         return 2
     finally:

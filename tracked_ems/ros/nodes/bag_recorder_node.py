@@ -37,9 +37,10 @@ from rclpy.utilities import try_shutdown
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from tracked_ems.bags.recorder import BagWriter, WrittenBag
-from tracked_ems.bags.topics import GRAPH_TOPICS, INFRASTRUCTURE_TOPICS, LATCHED_TOPICS, message_class
 from tracked_ems.bags.typestore import typestore
-from tracked_ems.nodes.lifecycle import init_ros
+from tracked_ems.errors import InputError
+from tracked_ems.ros.node import init_ros
+from tracked_ems.ros.topics import GRAPH_TOPICS, INFRASTRUCTURE_TOPICS, LATCHED_TOPICS, message_class
 
 INFINITE_NS = 2**63 - 1
 INFINITE_BAG_TIME = QosTime(2147483647, 4294967295)  # how rosbag2 writes an infinite duration
@@ -226,7 +227,7 @@ def main(args: list[str] | None = None) -> int:
     stop = init_ros(args)
     try:
         node = BagRecorderNode()
-    except ValueError as exc:
+    except InputError as exc:
         print(f"bag_recorder: error: {exc}", file=sys.stderr)
         try_shutdown()
         return 2

@@ -1,0 +1,88 @@
+"""The graph's topics: the only place their names, message types and QoS are written.
+
+Nodes, bag tools, replay, benchmarks and tests import these names. QoS per topic
+(DESIGN.md "Topics"); all reliable and keep-last, so a slow reader never blocks a writer:
+
+- QOS_STATE (/vehicle/odom, /vehicle/battery, /vehicle/genset_state): volatile, depth 10. Not
+  the best-effort sensor-data profile: it may drop samples, and the lockstep simulation, the
+  predictor's history and the EMS's input ages need every one.
+- QOS_LATCHED (/planning/local_path, /planning/local_path_speed_limits): transient local,
+  depth 1: a node that (re)starts gets the current path at once.
+- QOS_COMMAND (/planning/speed_profile, /ems/velocity_forecast, /ems/genset_setpoint,
+  /ems/decision): volatile, depth 10: every plan, forecast and setpoint arrives; an old one is
+  worthless to a late joiner.
+- QOS_CLOCK (/clock): volatile, depth 1; matches rclpy's best-effort /clock reader.
+- QOS_DIAGNOSTICS (/diagnostics): volatile, depth 10, as diagnostic_updater.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+
+def _qos(depth: int, durability: DurabilityPolicy) -> QoSProfile:
+    return QoSProfile(  # type: ignore[no-untyped-call]
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+QOS_STATE = _qos(10, DurabilityPolicy.VOLATILE)
+QOS_LATCHED = _qos(1, DurabilityPolicy.TRANSIENT_LOCAL)
+QOS_COMMAND = _qos(10, DurabilityPolicy.VOLATILE)
+QOS_CLOCK = _qos(1, DurabilityPolicy.VOLATILE)
+QOS_DIAGNOSTICS = _qos(10, DurabilityPolicy.VOLATILE)
+
+TOPIC_PATH = "/planning/local_path"
+TOPIC_SPEED_LIMITS = "/planning/local_path_speed_limits"
+TOPIC_ODOM = "/vehicle/odom"
+TOPIC_BATTERY = "/vehicle/battery"
+TOPIC_GENSET_STATE = "/vehicle/genset_state"
+TOPIC_PROFILE = "/planning/speed_profile"
+TOPIC_FORECAST = "/ems/velocity_forecast"
+TOPIC_SETPOINT = "/ems/genset_setpoint"
+TOPIC_DECISION = "/ems/decision"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+TOPIC_CLOCK = "/clock"
+
+# name -> (message type, QoS): every topic the graph publishes, what the recorder records.
+GRAPH: dict[str, tuple[str, QoSProfile]] = {
+    TOPIC_PATH: ("nav_msgs/msg/Path", QOS_LATCHED),
+    TOPIC_SPEED_LIMITS: ("sensor_msgs/msg/PointCloud2", QOS_LATCHED),
+    TOPIC_ODOM: ("nav_msgs/msg/Odometry", QOS_STATE),
+    TOPIC_BATTERY: ("sensor_msgs/msg/BatteryState", QOS_STATE),
+    TOPIC_GENSET_STATE: ("tracked_ems_msgs/msg/GensetState", QOS_STATE),
+    TOPIC_PROFILE: ("tracked_ems_msgs/msg/SpeedProfile", QOS_COMMAND),
+    TOPIC_FORECAST: ("tracked_ems_msgs/msg/VelocityForecast", QOS_COMMAND),
+    TOPIC_SETPOINT: ("tracked_ems_msgs/msg/GensetSetpoint", QOS_COMMAND),
+    TOPIC_DECISION: ("tracked_ems_msgs/msg/EmsDecision", QOS_COMMAND),
+    TOPIC_DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", QOS_DIAGNOSTICS),
+    TOPIC_CLOCK: ("rosgraph_msgs/msg/Clock", QOS_CLOCK),
+}
+GRAPH_TOPICS: dict[str, str] = {name: msgtype for name, (msgtype, _qos_profile) in GRAPH.items()}
+
+# What the vehicle (or the plant simulator) feeds the graph: the player's default topics
+# and what offline replay reads. The speed limits are optional (only paths with limits).
+INPUT_TOPICS: tuple[str, ...] = (TOPIC_PATH, TOPIC_SPEED_LIMITS, TOPIC_ODOM, TOPIC_BATTERY, TOPIC_GENSET_STATE)
+OPTIONAL_INPUT_TOPICS: frozenset[str] = frozenset({TOPIC_SPEED_LIMITS})
+REQUIRED_INPUT_TOPICS: tuple[str, ...] = tuple(t for t in INPUT_TOPICS if t not in OPTIONAL_INPUT_TOPICS)
+
+# Published transient-local: the recorder subscribes them transient-local from the start, so a
+# path sent before it matched is still recorded.
+LATCHED_TOPICS: frozenset[str] = frozenset(
+    name for name, (_msgtype, qos) in GRAPH.items() if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL)
+
+# ROS infrastructure topics every node has; auto-discovery leaves them out.
+INFRASTRUCTURE_TOPICS: tuple[str, ...] = ("/rosout", "/parameter_events")
+
+
+def qos_of(topic: str) -> QoSProfile:
+    """The graph's QoS for ``topic``."""
+    return GRAPH[topic][1]
+
+
+def message_class(msgtype: str) -> Any:
+    """The generated (rclpy) Python class of ``pkg/msg/Name``; imported on first use."""
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
