@@ -101,33 +101,80 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
 
 
 def from_mapping(cls: type[T], data: Mapping[str, Any], where: str) -> T:
-    """Build dataclass ``cls`` from ``data``; unknown, missing or mistyped keys raise InputError."""
+    """Build dataclass ``cls`` from ``data``; unknown, missing, mistyped or out-of-range keys raise InputError."""
     if not dataclasses.is_dataclass(cls):
         raise TypeError(f"{cls!r} is not a dataclass")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise InputError(f"{where}: unknown parameter(s) {', '.join(unknown)}")
+        raise InputError(f"{where}.{unknown[0]}: unknown parameter (no field of {cls.__name__} declares it)")
     kwargs: dict[str, Any] = {}
     for name, field in fields.items():
         if name in data:
             kwargs[name] = _coerce(data[name], hints[name], f"{where}.{name}")
         elif field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING:
             raise InputError(f"{where}: missing parameter {name}")
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except InputError as exc:  # the dataclass's own check: say which file or node it came from
+        raise InputError(f"{where}: {exc}") from None
+
+
+# Which dataclass each parameter file's sections map to ("" = the file's top level), as
+# "module:Class" so this low module imports none of them. Every loader checks a file's sections
+# against this table, and `tracked-ems params` walks it for the README's table.
+PARAMETER_FILES: dict[str, dict[str, str]] = {
+    "vehicle": {
+        "vehicle": "tracked_ems.model.params:VehicleParams",
+        "engine": "tracked_ems.model.params:EngineParams",
+        "generator": "tracked_ems.model.params:GeneratorParams",
+        "battery": "tracked_ems.model.params:BatteryParams",
+        "limits": "tracked_ems.model.params:Limits",
+    },
+    "driver": {"driver": "tracked_ems.sim.driver:DriverParams"},
+    "speed_planner": {"": "tracked_ems.planning.params:PlannerParams"},
+    "velocity_predictor": {
+        "": "tracked_ems.prediction.params:PredictorParams",
+        "node": "tracked_ems.ros.parameters:NodeTiming",
+    },
+    "ems": {
+        "rule": "tracked_ems.ems.rule:RuleParams",
+        "dp_grid": "tracked_ems.ems.dp:DpGrid",
+        "mpc": "tracked_ems.ems.mpc:MpcParams",
+        "supervisor": "tracked_ems.ems.supervisor:SupervisorParams",
+        "node": "tracked_ems.ros.parameters:NodeTiming",
+    },
+    "global_dp": {"global_dp": "tracked_ems.ems.global_dp:GlobalDpParams"},
+    "plant_sim": {"": "tracked_ems.ros.parameters:PlantSimParams"},
+}
+
+
+def _section_data(data: dict[str, Any], name: str, section: str | None, file_path: Path) -> tuple[Any, str]:
+    """The mapping of one section (None: the top level minus the file's named sections) and its "where"."""
+    layout = PARAMETER_FILES.get(name, {})
+    if section is None:
+        top = {k: v for k, v in data.items() if k not in layout or k == ""}
+        return top, f"{file_path}:{name}"
+    if layout and "" not in layout:
+        unknown = sorted(set(data) - set(layout))
+        if unknown:
+            raise InputError(f"{file_path}:{unknown[0]}: unknown section (expected one of {', '.join(layout)})")
+    if section not in data:
+        raise InputError(f"{file_path}: missing section {section}")
+    return data[section], f"{file_path}:{section}"
 
 
 def load_params(cls: type[T], name: str, section: str | None = None, path: Path | None = None) -> T:
-    """Load ``cls`` from ``config/<name>.yaml`` (or ``path``), optionally from one top-level section."""
+    """Load ``cls`` from ``config/<name>.yaml`` (or ``path``), optionally from one top-level section.
+
+    Errors name ``file:section.key``; a key no field declares, or a section the file's layout in
+    ``PARAMETER_FILES`` does not list, is an error.
+    """
     file_path = path if path is not None else config_path(name)
-    data: Any = read_yaml(file_path)
-    where = str(file_path)
-    if section is not None:
-        if section not in data:
-            raise InputError(f"{file_path}: missing section {section}")
-        data = data[section]
-        where = f"{file_path}:{section}"
+    data, where = _section_data(read_yaml(file_path), name, section, file_path)
+    if not isinstance(data, Mapping):
+        raise InputError(f"{where}: expected a mapping, got {data!r}")
     return from_mapping(cls, data, where)
 
 

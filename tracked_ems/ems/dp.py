@@ -27,6 +27,7 @@ from tracked_ems.config import load_params
 from tracked_ems.errors import InputError
 from tracked_ems.model.genset import RPM_TO_RADPS
 from tracked_ems.model.powertrain import Powertrain
+from tracked_ems.params import check_ranges, param
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -40,12 +41,13 @@ STAGE_BLOCK = 128  # stages whose battery transitions are computed together in t
 class DpGrid:
     """Grid sizes: engine speed points over the speed range, genset power levels over [0, P_max]."""
 
-    speed_points: int = 12
-    power_points: int = 41
+    speed_points: int = param(12, unit="", lo=2, hi=10_000,
+                              description="DP engine speed grid over [engine_speed_min_rpm, engine_speed_max_rpm]")
+    power_points: int = param(41, unit="", lo=2, hi=10_000,
+                              description="DP genset electric power levels over [0, genset_power_max_w]")
 
     def __post_init__(self) -> None:
-        if self.speed_points < 2 or self.power_points < 2:
-            raise InputError(f"DP grid needs >= 2 speed and power points, got {self}")
+        check_ranges(self, "dp_grid")
 
 
 def load_dp_grid() -> DpGrid:

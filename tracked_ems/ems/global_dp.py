@@ -24,24 +24,27 @@ from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
 from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
+from tracked_ems.params import check_ranges, param
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class GlobalDpParams:
-    soc_points: int = 81  # in the band of the second pass
-    coarse_soc_points: int = 21  # over the EMS window, first pass
-    band_margin_soc: float = 0.01  # added on each side of the first pass's SOC band
-    terminal_penalty_g_per_soc: float = 200000.0  # |SOC_N - SOC_final| penalty, far above the fuel value
+    """The offline optimum every strategy is scored against (``config/global_dp.yaml``)."""
+
+    soc_points: int = param(81, unit="", lo=3, hi=100_000,
+                            description="SOC points of the second pass, over the band the optimal SOC uses")
+    coarse_soc_points: int = param(21, unit="", lo=3, hi=100_000,
+                                   description="SOC points of the first pass, over [soc_min, soc_max]")
+    band_margin_soc: float = param(0.01, unit="", lo=0.0, lo_open=True, hi=1.0,
+                                   description="margin added on each side of the first pass's SOC band")
+    terminal_penalty_g_per_soc: float = param(200000.0, unit="g", lo=0.0, lo_open=True,
+                                              description="|SOC_N - SOC_final| penalty, far above the fuel value of "
+                                                          "charge")
 
     def __post_init__(self) -> None:
-        if self.soc_points < 3 or self.coarse_soc_points < 3:
-            raise InputError(f"global_dp: SOC grids need >= 3 points, got {self}")
-        if self.band_margin_soc <= 0:
-            raise InputError("global_dp.band_margin_soc must be > 0")
-        if self.terminal_penalty_g_per_soc <= 0:
-            raise InputError("global_dp.terminal_penalty_g_per_soc must be > 0")
+        check_ranges(self, "global_dp")
 
 
 def load_global_dp_params() -> GlobalDpParams:

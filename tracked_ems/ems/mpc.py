@@ -28,9 +28,9 @@ from tracked_ems.config import load_params
 from tracked_ems.ems.dp import DpEngine, DpGrid, StageCost, load_dp_grid
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
-from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
+from tracked_ems.params import check_ranges, param
 
 FloatArray = NDArray[np.float64]
 
@@ -40,27 +40,31 @@ CHARGE_VALUE_RANGE = (0.5, 1.5)  # the adapted charge value stays within this sh
 
 @dataclass(frozen=True)
 class MpcParams:
-    horizon_steps: int = 5
-    cost: str = "terminal"
-    soc_points: int = 21  # local SOC grid over the range the horizon can reach
-    charge_value_g_per_soc: float = 0.0  # 0: derive from the genset's best efficiency
-    soc_pull_g_per_soc2: float = 20000.0  # terminal: soft quadratic pull to SOC_target
-    charge_value_gain_g_per_soc2_s: float = 0.0  # terminal: integral SOC feedback on lambda (0 = constant)
-    w_fuel: float = 1.0  # eq4: weight of fuel (g)
-    w_soc_per_s: float = 2000.0  # eq4: weight of (SOC - target)^2 per second
-    report_plan: bool = False  # also roll the optimum out over the horizon (SOC and control plans)
+    """The MPC of the ems node (``config/ems.yaml``, section ``mpc``)."""
+
+    horizon_steps: int = param(5, unit="steps", lo=1, hi=1000,
+                               description="MPC horizon (paper: 5 s); longer uses the planned profile beyond the "
+                                           "forecast")
+    cost: str = param("terminal", unit="", choices=COSTS,
+                      description="terminal: fuel + value of stored charge; eq4: the paper's eq. 4")
+    soc_points: int = param(21, unit="", lo=3, hi=100_000,
+                            description="local SOC grid points over the range the horizon can reach")
+    charge_value_g_per_soc: float = param(0.0, unit="g", lo=0.0,
+                                          description="fuel value of one unit of SOC; 0 = derived from the genset's "
+                                                      "best efficiency")
+    soc_pull_g_per_soc2: float = param(20000.0, unit="g", lo=0.0,
+                                       description="terminal cost: soft quadratic pull to soc_target")
+    charge_value_gain_g_per_soc2_s: float = param(0.0, unit="g/s", lo=0.0,
+                                                  description="terminal cost: integral SOC feedback on the charge "
+                                                              "value (0 = constant)")
+    w_fuel: float = param(1.0, unit="", lo=0.0, description="eq. 4: omega_1, weight of fuel (g)")
+    w_soc_per_s: float = param(2000.0, unit="1/s", lo=0.0,
+                               description="eq. 4: omega_2, weight of (SOC - target)^2 per second")
+    report_plan: bool = param(True, unit="", description="roll the optimum out over the horizon (SOC and control "
+                                                         "plans) for /ems/decision")
 
     def __post_init__(self) -> None:
-        if self.horizon_steps < 1:
-            raise InputError(f"mpc.horizon_steps must be >= 1, got {self.horizon_steps}")
-        if self.cost not in COSTS:
-            raise InputError(f"mpc.cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
-        if self.soc_points < 3:
-            raise InputError(f"mpc.soc_points must be >= 3, got {self.soc_points}")
-        for name in ("charge_value_g_per_soc", "soc_pull_g_per_soc2", "charge_value_gain_g_per_soc2_s", "w_fuel",
-                     "w_soc_per_s"):
-            if getattr(self, name) < 0:
-                raise InputError(f"mpc.{name} must be >= 0")
+        check_ranges(self, "mpc")
 
 
 def load_mpc_params() -> MpcParams:

@@ -12,17 +12,19 @@ from dataclasses import dataclass
 
 from tracked_ems.config import load_params
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
-from tracked_ems.errors import InputError
 from tracked_ems.model.genset import Genset
+from tracked_ems.params import check_ranges, param
 
 
 @dataclass(frozen=True)
 class RuleParams:
-    soc_gain_w: float = 600000.0  # W per unit SOC deviation: 0.1 SOC below target asks 60 kW extra
+    """The power-following rule (``config/ems.yaml``, section ``rule``)."""
+
+    soc_gain_w: float = param(600000.0, unit="W", lo=0.0,
+                              description="extra genset power per unit SOC below target (0.1 SOC asks 60 kW)")
 
     def __post_init__(self) -> None:
-        if self.soc_gain_w < 0:
-            raise InputError(f"rule: soc_gain_w must be >= 0, got {self.soc_gain_w}")
+        check_ranges(self, "rule")
 
 
 def rule_power_target_w(p_req_w: float, soc: float, soc_target: float, gain_w: float, p_max_w: float) -> float:

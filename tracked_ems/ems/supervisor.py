@@ -27,6 +27,7 @@ from tracked_ems.config import load_params
 from tracked_ems.ems.strategy import Decision, Mode
 from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
+from tracked_ems.params import check_ranges, param
 
 FloatArray = NDArray[np.float64]
 
@@ -37,22 +38,22 @@ _PERIOD_SLACK = 1e-6  # ages are compared with a small slack: stamps are sums of
 class SupervisorParams:
     """Timeouts and budgets of the EMS fallbacks (``config/ems.yaml``, section ``supervisor``)."""
 
-    control_period_s: float = 1.0
-    forecast_timeout_periods: float = 2.0  # a forecast older than this many periods is stale: rule
-    state_timeout_periods: float = 2.0  # odometry / battery / genset state older than this: hold
-    hold_periods: float = 3.0  # hold the last safe setpoint this long, then ramp to safe idle
-    idle_torque_ramp_nm_per_s: float = 50.0  # safe idle: generator torque ramp-down rate
-    solve_budget_s: float = 0.25  # an MPC solve slower than this is flagged (best effort)
+    control_period_s: float = param(1.0, unit="s", lo=1e-3, hi=60.0, read_only=True,
+                                    description="one decision per period (= the plant / MPC step dt)")
+    forecast_timeout_periods: float = param(2.0, unit="periods", lo=0.0, hi=1000.0,
+                                            description="a forecast older than this (or malformed): the rule")
+    state_timeout_periods: float = param(2.0, unit="periods", lo=0.0, hi=1000.0,
+                                         description="odometry / battery / genset state older than this: hold the "
+                                                     "last safe setpoint")
+    hold_periods: float = param(3.0, unit="periods", lo=0.0, hi=1e6,
+                                description="hold the last safe setpoint this long, then ramp to safe idle")
+    idle_torque_ramp_nm_per_s: float = param(50.0, unit="N m/s", lo=1e-3, hi=1e6,
+                                             description="safe idle: generator torque ramp-down rate")
+    solve_budget_s: float = param(0.25, unit="s", lo=1e-4, hi=60.0,
+                                  description="an MPC solve slower than this is flagged best effort")
 
     def __post_init__(self) -> None:
-        for name in ("control_period_s", "idle_torque_ramp_nm_per_s", "solve_budget_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f"supervisor.{name} must be > 0, got {value!r}")
-        for name in ("forecast_timeout_periods", "state_timeout_periods", "hold_periods"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise InputError(f"supervisor.{name} must be >= 0, got {value!r}")
+        check_ranges(self, "supervisor")
 
 
 def load_supervisor_params() -> SupervisorParams:

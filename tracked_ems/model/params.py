@@ -8,68 +8,114 @@ from typing import Any
 
 from tracked_ems.config import load_params
 from tracked_ems.errors import InputError
+from tracked_ems.params import check_ranges, param
+
+V_MAX_MPS = 8.0  # the vehicle's top speed: the planner's eq. 1 limit and the predictors' eq. 18 bound
 
 
 @dataclass(frozen=True)
 class VehicleParams:
-    mass_kg: float
-    g_mps2: float
-    rolling_resistance: float
-    drag_area_m2: float
-    air_density_kgpm3: float
-    steering_resistance: float
-    track_ground_length_m: float
-    eta_motor: float
-    eta_transmission: float
-    transmission_ratio: float
-    wheel_radius_m: float
-    motor_power_max_w: float
-    motor_regen_power_max_w: float
-    motor_force_max_n: float
+    """Table I and eq. 13 (``config/vehicle.yaml``, section ``vehicle``)."""
+
+    mass_kg: float = param(unit="kg", lo=0.0, lo_open=True, hi=1e6, description="total mass (Table I)")
+    g_mps2: float = param(unit="m/s^2", lo=0.0, lo_open=True, hi=100.0, description="gravitational acceleration")
+    rolling_resistance: float = param(unit="", lo=0.0, hi=1.0,
+                                      description="f, default ground resistance (scenarios may give it per point)")
+    drag_area_m2: float = param(unit="m^2", lo=0.0, hi=100.0, description="C_D * A")
+    air_density_kgpm3: float = param(unit="kg/m^3", lo=0.0, hi=10.0,
+                                     description="eq. 13's C*A*v^2/21.15 (v in km/h) is 0.5*rho*C*A*v^2 with this rho")
+    steering_resistance: float = param(unit="", lo=0.0, hi=10.0, description="mu, steering resistance coefficient "
+                                                                             "(eq. 13)")
+    track_ground_length_m: float = param(unit="m", lo=0.0, lo_open=True, hi=100.0, description="L, track ground "
+                                                                                               "contact length")
+    eta_motor: float = param(unit="", lo=0.0, lo_open=True, hi=1.0,
+                             description="eta_m; motoring divides by it, regenerating multiplies (eq. 13)")
+    eta_transmission: float = param(unit="", lo=0.0, lo_open=True, hi=1.0, description="eta_t")
+    transmission_ratio: float = param(unit="", lo=0.0, lo_open=True, hi=1000.0, description="Table I")
+    wheel_radius_m: float = param(unit="m", lo=0.0, lo_open=True, hi=10.0, description="drive wheel radius (Table I)")
+    motor_power_max_w: float = param(unit="W", lo=0.0, lo_open=True, hi=1e8,
+                                     description="traction motors, DC-bus side, motoring")
+    motor_regen_power_max_w: float = param(unit="W", lo=0.0, lo_open=True, hi=1e8,
+                                           description="traction motors, DC-bus side, regenerating (before the "
+                                                       "battery's limit)")
+    motor_force_max_n: float = param(unit="N", lo=0.0, lo_open=True, hi=1e8,
+                                     description="adhesion-limited tractive force")
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "vehicle")
 
 
 @dataclass(frozen=True)
 class EngineParams:
-    source: str
-    speed_scale: float
-    torque_scale: float
-    speed_max_rpm: float
-    inertia_kgm2: float
+    """The engine map's source and scaling (``config/vehicle.yaml``, section ``engine``)."""
+
+    source: str = param(unit="", description="where the fuel map comes from")
+    speed_scale: float = param(unit="", lo=0.0, lo_open=True, hi=100.0, description="map speed scale factor")
+    torque_scale: float = param(unit="", lo=0.0, lo_open=True, hi=100.0, description="map torque scale factor")
+    speed_max_rpm: float = param(unit="rpm", lo=0.0, lo_open=True, hi=1e5,
+                                 description="top speed (Table I); map rows beyond it are dropped")
+    inertia_kgm2: float = param(unit="kg m^2", lo=0.0, hi=1e3, description="J_e")
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "engine")
 
 
 @dataclass(frozen=True)
 class GeneratorParams:
-    source: str
-    speed_scale: float
-    torque_scale: float
-    inertia_kgm2: float
-    power_max_w: float
+    """The generator map's source and scaling (``config/vehicle.yaml``, section ``generator``)."""
+
+    source: str = param(unit="", description="where the efficiency map comes from")
+    speed_scale: float = param(unit="", lo=0.0, lo_open=True, hi=100.0, description="map speed scale factor")
+    torque_scale: float = param(unit="", lo=0.0, lo_open=True, hi=100.0, description="map torque scale factor")
+    inertia_kgm2: float = param(unit="kg m^2", lo=0.0, hi=1e3, description="J_g")
+    power_max_w: float = param(unit="W", lo=0.0, lo_open=True, hi=1e8,
+                               description="rated electric output to the DC bus (Table I)")
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "generator")
 
 
 @dataclass(frozen=True)
 class BatteryParams:
-    source: str
-    temperature_c: float
-    n_series: int
-    n_parallel: int
-    capacity_ah: float
-    p_discharge_max_w: float
-    p_charge_max_w: float
-    soc_hard_min: float
-    soc_hard_max: float
+    """The pack (``config/vehicle.yaml``, section ``battery``)."""
+
+    source: str = param(unit="", description="where the cell tables come from")
+    temperature_c: float = param(unit="degC", lo=-50.0, hi=100.0, description="temperature of the cell tables")
+    n_series: int = param(unit="", lo=1, hi=10_000, description="modules in series")
+    n_parallel: int = param(unit="", lo=1, hi=10_000, description="parallel strings")
+    capacity_ah: float = param(unit="Ah", lo=0.0, lo_open=True, hi=1e5, description="pack capacity")
+    p_discharge_max_w: float = param(unit="W", lo=0.0, lo_open=True, hi=1e8,
+                                     description="discharge limit at the terminals")
+    p_charge_max_w: float = param(unit="W", lo=0.0, lo_open=True, hi=1e8,
+                                  description="charge limit at the terminals, a magnitude")
+    soc_hard_min: float = param(unit="", lo=0.0, hi=1.0, description="plant: no discharge below")
+    soc_hard_max: float = param(unit="", lo=0.0, hi=1.0, description="plant: no charge above")
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "battery")
 
 
 @dataclass(frozen=True)
 class Limits:
-    soc_min: float
-    soc_max: float
-    soc_target: float
-    soc_initial: float
-    engine_speed_min_rpm: float
-    engine_speed_max_rpm: float
-    engine_speed_rate_max_rpm_per_s: float
-    genset_power_max_w: float
-    engine_stop_allowed: bool
+    """The EMS window and genset limits (``config/vehicle.yaml``, section ``limits``)."""
+
+    soc_min: float = param(unit="", lo=0.0, lo_open=True, hi=1.0, description="EMS SOC window, lower end")
+    soc_max: float = param(unit="", lo=0.0, lo_open=True, hi=1.0, description="EMS SOC window, upper end")
+    soc_target: float = param(unit="", lo=0.0, lo_open=True, hi=1.0, description="SOC the EMS holds")
+    soc_initial: float = param(unit="", lo=0.0, hi=1.0, description="SOC at the start of a simulation")
+    engine_speed_min_rpm: float = param(unit="rpm", lo=0.0, lo_open=True, hi=1e5,
+                                        description="idle and lowest operating speed")
+    engine_speed_max_rpm: float = param(unit="rpm", lo=0.0, lo_open=True, hi=1e5, description="highest operating "
+                                                                                              "speed")
+    engine_speed_rate_max_rpm_per_s: float = param(unit="rpm/s", lo=0.0, lo_open=True, hi=1e5,
+                                                   description="engine speed slew limit")
+    genset_power_max_w: float = param(unit="W", lo=0.0, lo_open=True, hi=1e8, description="genset electric power "
+                                                                                           "limit")
+    engine_stop_allowed: bool = param(unit="", description="false: the genset idles at engine_speed_min_rpm when no "
+                                                           "power is asked")
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "limits")
 
 
 @dataclass(frozen=True)
@@ -82,30 +128,12 @@ class PowertrainParams:
 
     def __post_init__(self) -> None:
         lim = self.limits
-        if not 0.0 < lim.soc_min < lim.soc_target < lim.soc_max < 1.0:
+        if not lim.soc_min < lim.soc_target < lim.soc_max < 1.0:
             raise InputError(f"limits: need 0 < soc_min < soc_target < soc_max < 1, got {lim}")
         if not lim.soc_min <= lim.soc_initial <= lim.soc_max:
             raise InputError(f"limits: soc_initial {lim.soc_initial} outside [{lim.soc_min}, {lim.soc_max}]")
-        if not 0.0 < lim.engine_speed_min_rpm < lim.engine_speed_max_rpm:
-            raise InputError("limits: need 0 < engine_speed_min_rpm < engine_speed_max_rpm")
-        if lim.engine_speed_rate_max_rpm_per_s <= 0 or lim.genset_power_max_w <= 0:
-            raise InputError("limits: engine speed rate and genset power limits must be > 0")
-        if not 0.0 < self.vehicle.eta_motor <= 1.0 or not 0.0 < self.vehicle.eta_transmission <= 1.0:
-            raise InputError("vehicle: efficiencies must be in (0, 1]")
-        for name in (
-            "mass_kg",
-            "g_mps2",
-            "motor_power_max_w",
-            "motor_regen_power_max_w",
-            "motor_force_max_n",
-        ):
-            if getattr(self.vehicle, name) <= 0:
-                raise InputError(f"vehicle.{name} must be > 0")
-        bat = self.battery
-        if bat.capacity_ah <= 0 or bat.n_series <= 0 or bat.n_parallel <= 0:
-            raise InputError("battery: capacity and cell counts must be > 0")
-        if bat.p_charge_max_w <= 0 or bat.p_discharge_max_w <= 0:
-            raise InputError("battery: power limits are positive magnitudes")
+        if not lim.engine_speed_min_rpm < lim.engine_speed_max_rpm:
+            raise InputError("limits: need engine_speed_min_rpm < engine_speed_max_rpm")
 
 
 def load_powertrain_params(path: Path | None = None) -> PowertrainParams:

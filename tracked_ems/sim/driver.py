@@ -24,6 +24,7 @@ from tracked_ems.config import load_params
 from tracked_ems.errors import InputError
 from tracked_ems.model.params import VehicleParams
 from tracked_ems.model.vehicle import max_acceleration_mps2
+from tracked_ems.params import check_ranges, param
 
 FloatArray = NDArray[np.float64]
 
@@ -34,59 +35,54 @@ TERRAIN_SPACING_M = 1.0  # resolution of the precomputed terrain along the route
 class DriverParams:
     """Motion controller and disturbances (``config/driver.yaml``, section ``driver``)."""
 
-    substeps: int = 5
-    tracking_time_constant_s: float = 1.2
-    feedforward_gain: float = 0.6
-    integral_gain_per_s2: float = 0.15
-    integral_limit_mps2: float = 1.0
-    accel_max_mps2: float = 1.5
-    decel_max_mps2: float = 2.5
-    disturbance_gain: float = 0.4
-    terrain_resistance_variation: float = 0.2
-    terrain_correlation_m: float = 40.0
-    accel_noise_mps2: float = 0.08
-    accel_noise_correlation_m: float = 15.0
-    obstacle_rate_per_km: float = 0.5
-    obstacle_speed_min_mps: float = 1.0
-    obstacle_speed_max_mps: float = 4.0
-    obstacle_length_min_m: float = 10.0
-    obstacle_length_max_m: float = 40.0
-    obstacle_decel_mps2: float = 1.2
-    stop_tolerance_m: float = 1.5
-    stop_speed_mps: float = 0.3
+    substeps: int = param(5, unit="", lo=1, hi=1000, description="controller integration steps per sample step")
+    tracking_time_constant_s: float = param(1.2, unit="s", lo=0.0, lo_open=True, hi=100.0,
+                                            description="first-order lag of the speed loop")
+    feedforward_gain: float = param(0.6, unit="", lo=0.0, hi=10.0,
+                                    description="share of the planned acceleration applied as feed-forward")
+    integral_gain_per_s2: float = param(0.15, unit="1/s^2", lo=0.0, hi=100.0,
+                                        description="integral action on the speed error (removes steady slope / "
+                                                    "terrain error)")
+    integral_limit_mps2: float = param(1.0, unit="m/s^2", lo=0.0, hi=100.0,
+                                       description="anti-windup bound of the integral term")
+    accel_max_mps2: float = param(1.5, unit="m/s^2", lo=0.0, lo_open=True, hi=100.0,
+                                  description="motion-controller acceleration limit (the traction limit also applies)")
+    decel_max_mps2: float = param(2.5, unit="m/s^2", lo=0.0, lo_open=True, hi=100.0,
+                                  description="motion-controller deceleration limit")
+    disturbance_gain: float = param(0.4, unit="", lo=0.0, hi=10.0,
+                                    description="share of the terrain / slope force not in the feed-forward")
+    terrain_resistance_variation: float = param(0.2, unit="", lo=0.0, hi=10.0,
+                                                description="relative std of the rolling resistance along the path")
+    terrain_correlation_m: float = param(40.0, unit="m", lo=0.0, lo_open=True, hi=1e5,
+                                         description="typical length of a terrain patch")
+    accel_noise_mps2: float = param(0.08, unit="m/s^2", lo=0.0, hi=100.0,
+                                    description="std of the tracking noise (position-correlated)")
+    accel_noise_correlation_m: float = param(15.0, unit="m", lo=0.0, lo_open=True, hi=1e5,
+                                             description="correlation length of the tracking noise")
+    obstacle_rate_per_km: float = param(0.5, unit="1/km", lo=0.0, hi=1000.0,
+                                        description="random obstacles the autonomy stack slows down for (not in the "
+                                                    "plan)")
+    obstacle_speed_min_mps: float = param(1.5, unit="m/s", lo=0.0, hi=50.0,
+                                          description="speed cap while passing an obstacle: uniform in [min, max]")
+    obstacle_speed_max_mps: float = param(4.5, unit="m/s", lo=0.0, hi=50.0,
+                                          description="upper end of the obstacle speed cap")
+    obstacle_length_min_m: float = param(5.0, unit="m", lo=0.0, lo_open=True, hi=1e4,
+                                         description="length of the slow zone: uniform in [min, max]")
+    obstacle_length_max_m: float = param(25.0, unit="m", lo=0.0, lo_open=True, hi=1e4,
+                                         description="upper end of the slow zone length")
+    obstacle_decel_mps2: float = param(1.2, unit="m/s^2", lo=0.0, lo_open=True, hi=100.0,
+                                       description="deceleration towards an obstacle's speed cap")
+    stop_tolerance_m: float = param(1.5, unit="m", lo=0.0, lo_open=True, hi=1e3,
+                                    description="a stop counts as reached within this distance at stop_speed_mps")
+    stop_speed_mps: float = param(0.3, unit="m/s", lo=0.0, lo_open=True, hi=50.0,
+                                  description="speed below which a stop counts as reached")
 
     def __post_init__(self) -> None:
-        if self.substeps < 1:
-            raise InputError(f"driver.substeps must be >= 1, got {self.substeps}")
-        positive = (
-            "tracking_time_constant_s",
-            "accel_max_mps2",
-            "decel_max_mps2",
-            "terrain_correlation_m",
-            "accel_noise_correlation_m",
-            "obstacle_decel_mps2",
-            "stop_tolerance_m",
-            "stop_speed_mps",
-        )
-        for name in positive:
-            if not getattr(self, name) > 0.0:
-                raise InputError(f"driver.{name} must be > 0, got {getattr(self, name)}")
-        non_negative = (
-            "feedforward_gain",
-            "integral_gain_per_s2",
-            "integral_limit_mps2",
-            "disturbance_gain",
-            "terrain_resistance_variation",
-            "accel_noise_mps2",
-            "obstacle_rate_per_km",
-        )
-        for name in non_negative:
-            if not getattr(self, name) >= 0.0:
-                raise InputError(f"driver.{name} must be >= 0, got {getattr(self, name)}")
-        if not 0.0 <= self.obstacle_speed_min_mps <= self.obstacle_speed_max_mps:
-            raise InputError("driver: need 0 <= obstacle_speed_min_mps <= obstacle_speed_max_mps")
-        if not 0.0 < self.obstacle_length_min_m <= self.obstacle_length_max_m:
-            raise InputError("driver: need 0 < obstacle_length_min_m <= obstacle_length_max_m")
+        check_ranges(self, "driver")
+        if not self.obstacle_speed_min_mps <= self.obstacle_speed_max_mps:
+            raise InputError("driver: need obstacle_speed_min_mps <= obstacle_speed_max_mps")
+        if not self.obstacle_length_min_m <= self.obstacle_length_max_m:
+            raise InputError("driver: need obstacle_length_min_m <= obstacle_length_max_m")
 
 
 def load_driver_params(path: Path | None = None) -> DriverParams:
