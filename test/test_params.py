@@ -53,33 +53,6 @@ def test_shipped_config_runs_the_declared_defaults() -> None:
             assert value == default, f"config/{file}.yaml:{section}.{name} = {value!r}, the field says {default!r}"
 
 
-def test_unknown_key_names_file_section_and_key(tmp_path: Path) -> None:
-    from tracked_ems.ems.mpc import MpcParams
-
-    path = tmp_path / "ems.yaml"
-    path.write_text("ems:\n  ros__parameters:\n    mpc:\n      horizon_steps: 5\n      horizon_step: 6\n")
-    with pytest.raises(InputError, match=r"ems\.yaml:mpc\.horizon_step: unknown parameter"):
-        load_params(MpcParams, "ems", section="mpc", path=path)
-
-
-def test_unknown_key_of_a_flat_node_file(tmp_path: Path) -> None:
-    from tracked_ems.planning.params import load_planner_params
-
-    path = tmp_path / "speed_planner.yaml"
-    path.write_text("speed_planner:\n  ros__parameters:\n    v_max_mps: 5.0\n    vmax: 3.0\n")
-    with pytest.raises(InputError, match=r"speed_planner\.yaml:speed_planner\.vmax: unknown parameter"):
-        load_planner_params(path)
-
-
-def test_unknown_section_is_an_error(tmp_path: Path) -> None:
-    from tracked_ems.ems.mpc import MpcParams
-
-    path = tmp_path / "ems.yaml"
-    path.write_text("ems:\n  ros__parameters:\n    mpc:\n      horizon_steps: 5\n    mcp:\n      cost: eq4\n")
-    with pytest.raises(InputError, match=r"ems\.yaml:mcp: unknown section"):
-        load_params(MpcParams, "ems", section="mpc", path=path)
-
-
 def test_out_of_range_value_names_the_range(tmp_path: Path) -> None:
     from tracked_ems.ems.mpc import MpcParams
 

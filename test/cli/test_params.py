@@ -21,6 +21,6 @@ def test_table_lists_every_section_with_units_and_ranges(capsys) -> None:  # typ
     assert main(["params", "--markdown"]) == 0
     out = capsys.readouterr().out
     assert "| `mpc.report_plan` | `true` |" in out
-    assert "| `v_max_mps` | `8` | m/s | (0, 50] |" in out
+    assert "| `v_max_mps` | `8.0` | m/s | (0, 50] |" in out
     assert "| `node.input_wait_s` | `0.3` | s | [0, 600] |" in out
     assert out.count("`config/") == 7

@@ -48,9 +48,7 @@ def _value_text(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, str):
         return f'"{value}"' if value == "" or len(value) <= 40 else f'"{value[:37]}..."'
-    if isinstance(value, float):
-        return f"{value:g}"
-    return str(value)
+    return repr(value)  # a float keeps its ".0": a ROS double parameter refuses an integer value
 
 
 def _cell(text: str) -> str:
@@ -58,7 +56,7 @@ def _cell(text: str) -> str:
 
 
 def markdown() -> str:
-    """One Markdown table per config file: parameter, value, unit, range, description."""
+    """One Markdown table per config file: parameter, default (as configured), unit, range, description."""
     lines: list[str] = []
     current = ""
     for file, section, name, value, info in parameter_rows():
@@ -66,12 +64,13 @@ def markdown() -> str:
             if current:
                 lines.append("")
             current = file
-            lines += [f"`config/{file}.yaml`", "", "| parameter | value | unit | range | description |",
+            lines += [f"`config/{file}.yaml`", "", "| parameter | default | unit | range | description |",
                       "|---|---|---|---|---|"]
         full = f"{section}.{name}" if section else name
         rng = info.range_text() or (", ".join(info.choices) if info.choices else "")
+        text = info.description + (" (read-only: set at start)" if info.read_only else "")
         lines.append(f"| `{full}` | `{_cell(_value_text(value))}` | {_cell(info.unit)} | {_cell(rng)} | "
-                     f"{_cell(info.description)} |")
+                     f"{_cell(text)} |")
     return "\n".join(lines) + "\n"
 
 

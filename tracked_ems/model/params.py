@@ -24,10 +24,10 @@ class VehicleParams:
     drag_area_m2: float = param(unit="m^2", lo=0.0, hi=100.0, description="C_D * A")
     air_density_kgpm3: float = param(unit="kg/m^3", lo=0.0, hi=10.0,
                                      description="eq. 13's C*A*v^2/21.15 (v in km/h) is 0.5*rho*C*A*v^2 with this rho")
-    steering_resistance: float = param(unit="", lo=0.0, hi=10.0, description="mu, steering resistance coefficient "
-                                                                             "(eq. 13)")
-    track_ground_length_m: float = param(unit="m", lo=0.0, lo_open=True, hi=100.0, description="L, track ground "
-                                                                                               "contact length")
+    steering_resistance: float = param(unit="", lo=0.0, hi=10.0,
+                                       description="mu, steering resistance coefficient (eq. 13)")
+    track_ground_length_m: float = param(unit="m", lo=0.0, lo_open=True, hi=100.0,
+                                         description="L, track ground contact length")
     eta_motor: float = param(unit="", lo=0.0, lo_open=True, hi=1.0,
                              description="eta_m; motoring divides by it, regenerating multiplies (eq. 13)")
     eta_transmission: float = param(unit="", lo=0.0, lo_open=True, hi=1.0, description="eta_t")
@@ -105,14 +105,14 @@ class Limits:
     soc_initial: float = param(unit="", lo=0.0, hi=1.0, description="SOC at the start of a simulation")
     engine_speed_min_rpm: float = param(unit="rpm", lo=0.0, lo_open=True, hi=1e5,
                                         description="idle and lowest operating speed")
-    engine_speed_max_rpm: float = param(unit="rpm", lo=0.0, lo_open=True, hi=1e5, description="highest operating "
-                                                                                              "speed")
+    engine_speed_max_rpm: float = param(unit="rpm", lo=0.0, lo_open=True, hi=1e5,
+                                        description="highest operating speed")
     engine_speed_rate_max_rpm_per_s: float = param(unit="rpm/s", lo=0.0, lo_open=True, hi=1e5,
                                                    description="engine speed slew limit")
-    genset_power_max_w: float = param(unit="W", lo=0.0, lo_open=True, hi=1e8, description="genset electric power "
-                                                                                           "limit")
-    engine_stop_allowed: bool = param(unit="", description="false: the genset idles at engine_speed_min_rpm when no "
-                                                           "power is asked")
+    genset_power_max_w: float = param(unit="W", lo=0.0, lo_open=True, hi=1e8,
+                                      description="genset electric power limit")
+    engine_stop_allowed: bool = param(unit="", description="false: the genset idles at engine_speed_min_rpm "
+                                                           "when no power is asked")
 
     def __post_init__(self) -> None:
         check_ranges(self, "limits")

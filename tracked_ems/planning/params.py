@@ -23,8 +23,8 @@ class PlannerParams:
     d_max_mps2: float = param(1.5, unit="m/s^2", lo=0.0, lo_open=True, hi=20.0,
                               description="longitudinal deceleration limit, a positive magnitude (eq. 2)")
     j_max_mps3: float = param(1.0, unit="m/s^3", lo=0.0, lo_open=True, hi=100.0, description="jerk limit (eq. 3)")
-    jerk_limit: bool = param(True, unit="", description="apply eq. 3 (false: the time-optimal forward-backward "
-                                                        "profile of eq. 1-2)")
+    jerk_limit: bool = param(True, unit="",
+                             description="apply eq. 3 (false: the time-optimal forward-backward profile of eq. 1-2)")
     v_min_curve_mps: float = param(0.5, unit="m/s", lo=0.0, hi=50.0,
                                    description="curve speed floor: eq. 1 never asks for less (v_max still caps it)")
     window_m: float = param(200.0, unit="m", lo=1.0, hi=1e5, description="local planning window ahead of the vehicle")
@@ -40,8 +40,8 @@ class PlannerParams:
                            description="replanning rate: at most one plan per 1/rate_hz of odometry time")
     path_noise_m: float = param(0.05, unit="m", lo=0.0, hi=10.0,
                                 description="expected path point noise (std), sets the curvature smoothing")
-    min_segment_m: float = param(0.01, unit="m", lo=1e-6, hi=10.0, description="path points closer than this are "
-                                                                                "merged")
+    min_segment_m: float = param(0.01, unit="m", lo=1e-6, hi=10.0,
+                                 description="path points closer than this are merged")
 
     def __post_init__(self) -> None:
         check_ranges(self, "speed_planner")

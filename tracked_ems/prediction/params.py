@@ -31,8 +31,8 @@ class PredictorParams:
                              description="eq. (18) upper bound: the vehicle's top speed (= speed_planner v_max_mps)")
     exponential_theta: float = param(0.05, unit="", lo=0.0, hi=1.0,
                                      description="decay per step of the exponential (index) model (paper Table II)")
-    weights_dir: str = param("", unit="", description="folder with trained markov/mlp/cnn_lstm files; empty = the "
-                                                      "shipped ones")
+    weights_dir: str = param("", unit="",
+                             description="folder with trained markov/mlp/cnn_lstm files; empty = the shipped ones")
 
     def __post_init__(self) -> None:
         check_ranges(self, "velocity_predictor")

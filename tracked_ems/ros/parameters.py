@@ -45,8 +45,8 @@ class NodeTiming:
                                 description="wall time to wait for a period's input, then go on without it")
     startup_wait_s: float = param(30.0, unit="s", lo=0.0, hi=3600.0,
                                   description="the same before the first input (discovery, model loading)")
-    diagnostics_period_s: float = param(1.0, unit="s", lo=1e-2, hi=3600.0, description="/diagnostics period "
-                                                                                       "(wall clock)")
+    diagnostics_period_s: float = param(1.0, unit="s", lo=1e-2, hi=3600.0,
+                                        description="/diagnostics period (wall clock)")
 
     def __post_init__(self) -> None:
         check_ranges(self, "node")
@@ -69,8 +69,8 @@ class PlantSimParams:
                         description="sim-time speed-up over wall time; 0 = as fast as the lockstep allows")
     duration_s: float = param(0.0, unit="s", lo=0.0, hi=1e7,
                               description="stop after this much sim time; 0 = at the end of the scenario")
-    follow_planner: bool = param(True, unit="", description="the vehicle follows /planning/speed_profile (false: "
-                                                            "the driver's own plan)")
+    follow_planner: bool = param(True, unit="", description="the vehicle follows /planning/speed_profile "
+                                                            "(false: the driver's own plan)")
     step_timeout_s: float = param(2.0, unit="s", lo=1e-3, hi=3600.0,
                                   description="wall time to wait for the period's setpoint, then step with the last")
     startup_wait_s: float = param(60.0, unit="s", lo=0.0, hi=3600.0,
@@ -87,10 +87,10 @@ class PlantSimParams:
     path_republish_m: float = param(50.0, unit="m", lo=0.1, hi=1e6, read_only=True,
                                     description="send a new local path after driving this far")
     frame_id: str = param("map", unit="", read_only=True, description="frame of the path and odometry")
-    output_dir: str = param("", unit="", description="write summary.json and trace.csv here at the end; empty = "
-                                                     "none")
-    diagnostics_period_s: float = param(1.0, unit="s", lo=1e-2, hi=3600.0, description="/diagnostics period "
-                                                                                       "(wall clock)")
+    output_dir: str = param("", unit="",
+                            description="write summary.json and trace.csv here at the end; empty = none")
+    diagnostics_period_s: float = param(1.0, unit="s", lo=1e-2, hi=3600.0,
+                                        description="/diagnostics period (wall clock)")
 
     def __post_init__(self) -> None:
         check_ranges(self, "plant_sim")
