@@ -1,21 +1,22 @@
 # The series-hybrid unmanned tracked vehicle: Table I of the paper plus component choices.
+# Units, ranges and meaning: `tracked-ems params --markdown` (declared on VehicleParams ... Limits).
 # Component maps are derived from ../shared/data by `python -m tracked_ems.model.derive_maps`
 # (scaled ADVISOR-style, bsfc/efficiency preserved) into tracked_ems/data/maps/.
 vehicle:
-  mass_kg: 9359.0                 # Table I total mass
+  mass_kg: 9359.0
   g_mps2: 9.81
-  rolling_resistance: 0.06        # f, default ground resistance (scenarios may give it per point)
+  rolling_resistance: 0.06
   drag_area_m2: 4.0               # C_D * A (frontal ~4.5 m^2, C_D ~0.9)
-  air_density_kgpm3: 1.2258       # eq. 13's C*A*v^2/21.15 (v in km/h) = 0.5*rho*C*A*v^2 (v in m/s) with this rho
-  steering_resistance: 0.5        # mu, steering resistance coefficient (eq. 13)
-  track_ground_length_m: 3.2      # L
-  eta_motor: 0.92                 # eta_m; motoring divides by it, regenerating multiplies (eq. 13, s = +-1)
-  eta_transmission: 0.95          # eta_t
-  transmission_ratio: 14.89       # Table I
-  wheel_radius_m: 0.2654          # Table I drive wheel radius
+  air_density_kgpm3: 1.2258
+  steering_resistance: 0.5
+  track_ground_length_m: 3.2
+  eta_motor: 0.92
+  eta_transmission: 0.95
+  transmission_ratio: 14.89
+  wheel_radius_m: 0.2654
   motor_power_max_w: 100000.0     # traction motors, DC-bus side, motoring (= battery discharge limit:
                                   # the battery alone can always carry the demand, so every EMS drives the same speed)
-  motor_regen_power_max_w: 100000.0  # traction motors, DC-bus side, regenerating (before the battery's limit)
+  motor_regen_power_max_w: 100000.0
   motor_force_max_n: 64000.0      # adhesion-limited tractive force (~0.7 m g)
 
 engine:
@@ -24,8 +25,8 @@ engine:
   source: "ADVISOR FC_CI92_emis (Mercedes OM611), data/fuel_converter/FC_CI92_emis.m"
   speed_scale: 1.2088
   torque_scale: 1.0069
-  speed_max_rpm: 3200.0           # Table I; map rows beyond the first row >= this are dropped
-  inertia_kgm2: 0.5               # J_e
+  speed_max_rpm: 3200.0
+  inertia_kgm2: 0.5
   # No zero-torque column in the source: the 0 N m (idle / no-load) column is the intercept of a
   # least-squares Willans line through the 8 lowest-torque columns at each speed, floored at zero.
 
@@ -35,8 +36,8 @@ generator:
   source: "ADVISOR GC_PM63 (Mannesmann Sachs), data/generator/GC_PM63.m"
   speed_scale: 1.0
   torque_scale: 1.8710
-  inertia_kgm2: 0.3               # J_g
-  power_max_w: 60000.0            # Table I rated power, electric output to the DC bus
+  inertia_kgm2: 0.3
+  power_max_w: 60000.0
 
 battery:
   # Saft 6 Ah Li-ion (ADVISOR ESS_LI7_temp, module = 3 cells), tables at 25 degC.
@@ -46,10 +47,10 @@ battery:
   n_series: 30
   n_parallel: 16
   capacity_ah: 96.0
-  p_discharge_max_w: 100000.0     # at the terminals
-  p_charge_max_w: 60000.0         # at the terminals (magnitude)
-  soc_hard_min: 0.2               # plant: no discharge below
-  soc_hard_max: 0.95              # plant: no charge above
+  p_discharge_max_w: 100000.0
+  p_charge_max_w: 60000.0
+  soc_hard_min: 0.2
+  soc_hard_max: 0.95
 
 limits:
   soc_min: 0.6                    # EMS window (paper: 0.6 - 0.8)
@@ -60,4 +61,4 @@ limits:
   engine_speed_max_rpm: 3200.0
   engine_speed_rate_max_rpm_per_s: 400.0
   genset_power_max_w: 60000.0
-  engine_stop_allowed: false      # the genset idles at engine_speed_min_rpm when no power is asked
+  engine_stop_allowed: false
