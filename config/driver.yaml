@@ -1,4 +1,4 @@
-# How the vehicle actually drives a scenario (tracked_ems/sim/driver.py), independent of the EMS:
+# How the vehicle actually drives a scenario (tracked_ems/sim/motion.py), independent of the EMS:
 # the motion controller tracks the planned speed with lag and limits; terrain, slopes, obstacles and
 # tracking noise make the actual speed differ from the plan. All random parts come from one seed.
 driver:

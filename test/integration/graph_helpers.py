@@ -77,7 +77,7 @@ def offline_reference(scenario: str, predictor: str, steps: int, seed: int = 0) 
     from tracked_ems.ems.mpc import load_mpc_params
     from tracked_ems.model.powertrain import load_powertrain
     from tracked_ems.prediction.params import load_predictor_params
-    from tracked_ems.sim.drive import drive_scenario
+    from tracked_ems.sim.drivers import drive_scenario
     from tracked_ems.sim.scenario import load_scenario
     from tracked_ems.sim.strategies import run_mpc
 

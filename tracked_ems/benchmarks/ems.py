@@ -14,7 +14,7 @@ from tracked_ems.ems.mpc import Mpc, load_mpc_params
 from tracked_ems.ems.strategy import EmsInputs
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.sim.closed_loop import drive_demand_w
-from tracked_ems.sim.drive import drive_scenario
+from tracked_ems.sim.drivers import drive_scenario
 from tracked_ems.sim.scenario import load_scenario
 from tracked_ems.sim.strategies import run_global_dp, run_mpc
 

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from tracked_ems.errors import InputError
+from tracked_ems.experiments.training import load_sample
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PREDICTOR_NAMES, load_predictor_params
 from tracked_ems.prediction.registry import load_predictor, shipped_weights_dir
-from tracked_ems.prediction.training import load_sample
 
 
 def _latencies_s(model: Predictor, history: np.ndarray, plan: np.ndarray, repeats: int) -> list[float]:

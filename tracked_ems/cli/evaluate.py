@@ -57,9 +57,9 @@ def format_sweep(sweep: dict[str, dict[int, dict[str, float]]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from tracked_ems.cli.common import write_json
+    from tracked_ems.experiments.strategy_eval import horizon_sweep, score_scenario
     from tracked_ems.model.powertrain import load_powertrain
     from tracked_ems.report.plots import plot_operating_points, plot_soc
-    from tracked_ems.sim.evaluate import horizon_sweep, score_scenario
     from tracked_ems.sim.scenario import load_scenario
 
     started = time.perf_counter()

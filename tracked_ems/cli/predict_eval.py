@@ -39,14 +39,14 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from tracked_ems.cli.common import write_json
-    from tracked_ems.prediction.dataset import (
+    from tracked_ems.experiments.dataset import (
         DatasetParams,
         cached_drive_windows,
         cycle_file,
         cycle_windows,
         path_file,
     )
-    from tracked_ems.prediction.evaluation import evaluate_predictors, goals, table_lines
+    from tracked_ems.experiments.predictor_eval import evaluate_predictors, goals, table_lines
     from tracked_ems.prediction.params import PREDICTOR_NAMES, load_predictor_params
     from tracked_ems.prediction.registry import load_predictor
     from tracked_ems.prediction.windows import concat_windows

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from tracked_ems.ems.mpc import load_mpc_params
     from tracked_ems.model.powertrain import load_powertrain
     from tracked_ems.prediction.params import PREDICTOR_NAMES, load_predictor_params
-    from tracked_ems.sim.drive import drive_scenario
+    from tracked_ems.sim.drivers import drive_scenario
     from tracked_ems.sim.report import write_trace_csv
     from tracked_ems.sim.scenario import load_scenario
     from tracked_ems.sim.strategies import ORACLE, run_strategy

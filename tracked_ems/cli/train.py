@@ -61,10 +61,10 @@ def _bar(label: str, done: int, total: int, extra: str = "") -> None:
 
 def run(args: argparse.Namespace) -> int:
     from tracked_ems.cli.common import write_json
+    from tracked_ems.experiments.dataset import DatasetParams, build_dataset
+    from tracked_ems.experiments.training import TrainParams, train_predictors
     from tracked_ems.prediction.cnn_lstm import CnnLstmConfig
-    from tracked_ems.prediction.dataset import DatasetParams, build_dataset
     from tracked_ems.prediction.params import load_predictor_params
-    from tracked_ems.prediction.training import TrainParams, train_predictors
 
     if args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")

@@ -74,10 +74,10 @@ class RoadPreview:
         return np.interp(s, self.s_m, self.grade_rad), np.interp(s, self.s_m, self.curvature_1pm)
 
 
-Road = tuple[FloatArray, FloatArray, FloatArray]  # (s_m, grade_rad, curvature_1pm) along a plan
+RoadPoints = tuple[FloatArray, FloatArray, FloatArray]  # (s_m, grade_rad, curvature_1pm) along a plan
 
 
-def road_preview(ahead: Road, behind: Road | None = None, travelled_m: float = 0.0) -> RoadPreview | None:
+def road_preview(ahead: RoadPoints, behind: RoadPoints | None = None, travelled_m: float = 0.0) -> RoadPreview | None:
     """The road ahead by arc length from the vehicle (s = 0), from the current plan's points;
     ``behind`` (the points of a plan made ``travelled_m`` back) adds the road just behind, where
     the demand forecast looks up the grade of the step just driven. None when the plan stands still."""

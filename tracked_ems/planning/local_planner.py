@@ -184,7 +184,7 @@ def braking_speeds_mps(v_now_mps: float, d_max_mps2: float, dt_s: float) -> np.n
 
 def stitched_acceleration_mps2(previous: SpeedProfile, elapsed_s: float, dt_s: float) -> float:
     """The acceleration the previous plan meant for now: central difference of its speeds over +-dt
-    (sim.drive's convention: at elapsed = dt, (v(2 dt) - v(0)) / (2 dt))."""
+    (sim.drivers' convention: at elapsed = dt, (v(2 dt) - v(0)) / (2 dt))."""
     t_lo, t_hi = max(elapsed_s - dt_s, 0.0), elapsed_s + dt_s
     v_lo, v_hi = speed_at_times(previous, [t_lo, t_hi])
     return float((v_hi - v_lo) / (t_hi - t_lo))

@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2, PointField
 
-from tracked_ems.ems.forecast import Road
+from tracked_ems.ems.forecast import RoadPoints
 from tracked_ems.ems.strategy import Decision, Mode
 from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
@@ -318,7 +318,7 @@ class ProfileSample:
     grade_rad: FloatArray  # map grade at the points (0 where unknown)
 
     @property
-    def road(self) -> Road:
+    def road(self) -> RoadPoints:
         """(s, grade, curvature) at the profile's points, by arc length from the vehicle."""
         return self.profile.s_m, self.grade_rad, self.profile.curvature_1pm
 

@@ -24,8 +24,8 @@ from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.model.vehicle import step_demand_w
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.windows import history_matrix_mps
-from tracked_ems.sim.drive import Drive
-from tracked_ems.sim.plant import Plant, Road, StepRecord
+from tracked_ems.sim.drivers import Drive
+from tracked_ems.sim.plant import Plant, RoadStep, StepRecord
 
 FloatArray = NDArray[np.float64]
 
@@ -154,7 +154,7 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
         tick = time.perf_counter()
         decision = strategy.decide(EmsInputs(state.t_s, state.soc, state.engine_speed_rpm, forecast), dt)
         solve.append(time.perf_counter() - tick)
-        actual = Road(float(drive.grade_rad[k]), float(drive.rolling_resistance[k]), float(drive.curvature_1pm[k]))
+        actual = RoadStep(float(drive.grade_rad[k]), float(drive.rolling_resistance[k]), float(drive.curvature_1pm[k]))
         v_start = state.v_mps
         state, record = plant.step(state, actual, float(drive.v_mps[k + 1]), decision.setpoint)
         # what an EMS on the vehicle can measure: genset + battery power (demand + friction braking)

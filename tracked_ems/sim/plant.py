@@ -29,7 +29,7 @@ class PlantState:
 
 
 @dataclass(frozen=True)
-class Road:
+class RoadStep:
     """Conditions over one step (from the drive)."""
 
     grade_rad: float
@@ -74,7 +74,7 @@ class Plant:
         lim = self.powertrain.params.limits
         return PlantState(0.0, lim.soc_initial if soc is None else soc, lim.engine_speed_min_rpm, v_mps)
 
-    def step(self, state: PlantState, road: Road, v_cmd_mps: float, command: GensetSetpoint) -> tuple[
+    def step(self, state: PlantState, road: RoadStep, v_cmd_mps: float, command: GensetSetpoint) -> tuple[
             PlantState, StepRecord]:
         pt, dt = self.powertrain, self.dt_s
         vp = pt.params.vehicle

@@ -15,7 +15,7 @@ from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.prediction.registry import load_predictor
 from tracked_ems.sim.closed_loop import OracleDemand, PredictedDemand, RunResult, drive_demand_w, run_drive
-from tracked_ems.sim.drive import Drive
+from tracked_ems.sim.drivers import Drive
 
 STRATEGIES = ("rule", "mpc", "ecms", "global-dp")
 ORACLE = "oracle"

@@ -31,7 +31,7 @@ def test_node_plans_equal_the_drivers_own(planner_node) -> None:  # type: ignore
     """Through the messages plant_sim sends (path, attributes, odometry), the node's plans are the
     driver's own to float precision: a start, the first stop, its
     15 s dwell and the departure."""
-    from tracked_ems.sim.drive import PathDriver
+    from tracked_ems.sim.drivers import PathDriver
     from tracked_ems.sim.scenario import load_scenario
 
     node = planner_node

@@ -40,8 +40,8 @@ from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
 from tracked_ems.sim.closed_loop import RunResult
-from tracked_ems.sim.drive import LocalPath, PathDriver, TraceDriver
-from tracked_ems.sim.plant import Plant, Road, StepRecord
+from tracked_ems.sim.drivers import LocalPath, PathDriver, TraceDriver
+from tracked_ems.sim.plant import Plant, RoadStep, StepRecord
 from tracked_ems.sim.scenario import PathScenario, load_scenario
 from tracked_ems_msgs.msg import GensetSetpoint as SetpointMsg
 from tracked_ems_msgs.msg import GensetState, SpeedProfile
@@ -216,7 +216,7 @@ class PlantSimNode(GraphNode):
             self.count("own_plan_steps")
         self.drive = self.driver.step(self.drive, plan)
         d = self.drive
-        road = Road(d.grade_rad, d.rolling_resistance, d.curvature_1pm)
+        road = RoadStep(d.grade_rad, d.rolling_resistance, d.curvature_1pm)
         self.state, self.record = self.plant.step(self.state, road, d.v_mps, self.setpoint)
         self.records.append(self.record)
         self.modes.append(self.mode)

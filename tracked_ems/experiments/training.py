@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from tracked_ems.experiments.dataset import Dataset, DatasetParams, load_windows, save_windows
 from tracked_ems.prediction.base import Predictor
-from tracked_ems.prediction.dataset import Dataset, DatasetParams, load_windows, save_windows
 from tracked_ems.prediction.markov import MarkovPredictor
 from tracked_ems.prediction.metrics import score
 from tracked_ems.prediction.mlp import MlpPredictor

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tracked_ems.prediction.evaluation import evaluate_predictors, goals, improvement_pct, table_lines
+from tracked_ems.experiments.predictor_eval import evaluate_predictors, goals, improvement_pct, table_lines
 from tracked_ems.prediction.exponential import PersistencePredictor
 from tracked_ems.prediction.params import PredictorParams
 from tracked_ems.prediction.planned import PlannedPredictor

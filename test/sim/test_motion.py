@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from tracked_ems.model.params import load_powertrain_params
-from tracked_ems.sim.driver import (
+from tracked_ems.sim.motion import (
     DriverParams,
     build_terrain,
     load_driver_params,

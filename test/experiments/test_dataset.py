@@ -3,7 +3,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tracked_ems.prediction.dataset import (
+from tracked_ems.experiments.dataset import (
     DatasetParams,
     cached_drive_windows,
     cycle_windows,

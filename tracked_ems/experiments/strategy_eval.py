@@ -18,7 +18,7 @@ from tracked_ems.ems.mpc import MpcParams, load_mpc_params
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.prediction.params import load_predictor_params
 from tracked_ems.sim.closed_loop import RunResult
-from tracked_ems.sim.drive import Drive, drive_scenario
+from tracked_ems.sim.drivers import Drive, drive_scenario
 from tracked_ems.sim.scenario import Scenario
 from tracked_ems.sim.strategies import ORACLE, run_ecms, run_global_dp, run_mpc, run_rule
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from tracked_ems.ems.mpc import load_mpc_params
+from tracked_ems.experiments.strategy_eval import exact_dp_fuel_g, score_scenario
 from tracked_ems.model.powertrain import load_powertrain
-from tracked_ems.sim.drive import drive_scenario
-from tracked_ems.sim.evaluate import exact_dp_fuel_g, score_scenario
+from tracked_ems.sim.drivers import drive_scenario
 from tracked_ems.sim.scenario import TraceScenario, load_scenario
 from tracked_ems.sim.strategies import run_global_dp, run_mpc
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from tracked_ems.planning.params import load_planner_params
-from tracked_ems.sim.drive import PathDriver, TraceDriver, drive_scenario
-from tracked_ems.sim.driver import load_driver_params
+from tracked_ems.sim.drivers import PathDriver, TraceDriver, drive_scenario
+from tracked_ems.sim.motion import load_driver_params
 from tracked_ems.sim.scenario import PathScenario, TraceScenario
 
 CALM = replace(

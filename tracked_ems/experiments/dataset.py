@@ -1,4 +1,4 @@
-"""The prediction data set: windows from driving real paths, split by path, cached.
+"""The prediction data set (experiments, above sim): windows from driving real paths, split by path, cached.
 
 Each path is driven several times ("variants"): variant 0 as given, the others with a
 different driver seed and, in turn, the loop driven backwards, a synthetic smooth
@@ -31,8 +31,8 @@ from tracked_ems.model.derive_maps import SHARED_DATA
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.prediction.params import PredictorParams
 from tracked_ems.prediction.windows import Windows, concat_windows, resample_trace_mps, windows_from_speeds
-from tracked_ems.sim.drive import drive_scenario
-from tracked_ems.sim.driver import DriverParams, load_driver_params
+from tracked_ems.sim.drivers import drive_scenario
+from tracked_ems.sim.motion import DriverParams, load_driver_params
 from tracked_ems.sim.scenario import PathScenario, load_scenario
 
 FloatArray = NDArray[np.float64]
@@ -43,10 +43,10 @@ _NO_LIMIT_MPS = 100.0  # per-point speed limit outside the zones: the planner's 
 _PACKAGE = Path(__file__).resolve().parents[1]
 # Code whose behaviour shapes the windows: a change in any of it invalidates the cache.
 _SOURCES = (
-    "prediction/dataset.py",
+    "experiments/dataset.py",
     "prediction/windows.py",
-    "sim/drive.py",
-    "sim/driver.py",
+    "sim/drivers.py",
+    "sim/motion.py",
     "sim/scenario.py",
 )
 _SOURCE_DIRS = ("planning",)

@@ -2,7 +2,7 @@
 
 ``PathDriver`` replans with the local speed planner every step from the vehicle's state
 (towards the next stop) and moves the vehicle with the motion controller of
-``sim.driver``; ``TraceDriver`` takes a recorded speed trace as the intention. Both are
+``sim.motion``; ``TraceDriver`` takes a recorded speed trace as the intention. Both are
 step-able, so the offline loop and the plant-sim node run the same code:
 
     state = driver.initial_state()
@@ -30,7 +30,7 @@ from tracked_ems.planning.local_planner import LocalPlanner, stops_from_dwell
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.resample import speed_at_times
 from tracked_ems.planning.speed_planner import SpeedProfile
-from tracked_ems.sim.driver import (
+from tracked_ems.sim.motion import (
     TERRAIN_SPACING_M,
     DriverParams,
     DriveState,
