@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from tracked_ems.bags.record_graph import process_cpu_s, record
+from tracked_ems.cli.record_graph import process_cpu_s, record
 
 STRESS_RATE_HZ = 1200.0
 LONG_BAG_S = 1800.0  # "a 30 min bag"
@@ -43,7 +43,7 @@ LIVE_RATE = 10.0
 
 def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, Any]:
     """Record ``duration_s`` of load at ``rate_hz``; the recorder's CPU share and losses."""
-    from tracked_ems.bags.loadgen import load_topics, seq_of
+    from tracked_ems.benchmarks.loadgen import load_topics, seq_of
     from tracked_ems.bags.reader import BagReader
 
     env = _ros_env()
@@ -60,7 +60,7 @@ def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, 
         load_log = workdir / f"{bag.name}.loadgen.log"
         with load_log.open("wb") as out:
             load = subprocess.Popen(
-                [sys.executable, "-m", "tracked_ems.bags.loadgen", "--rate-hz", str(rate_hz), "--duration-s",
+                [sys.executable, "-m", "tracked_ems.benchmarks.loadgen", "--rate-hz", str(rate_hz), "--duration-s",
                  str(duration_s)],
                 stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True,
             )  # fmt: skip

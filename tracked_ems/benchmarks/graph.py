@@ -12,12 +12,11 @@
 
 Scenario stop_and_go, default predictor (CNN-LSTM), config defaults; each run its own fresh
 ROS domain (scripts/launch_graph.sh picks it). ``run(quick=True)``: 20 s at x1, 60 steps.
-Stand-alone: ``python -m tracked_ems.benchmarks.graph [--quick] [--json OUT]``.
+Command line: ``tracked-ems bench --only graph [--quick] --json OUT``.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import math
@@ -136,21 +135,3 @@ def run(quick: bool = False) -> dict[str, Any]:
                      "steps": steps},
         "machine_load_1min": os.getloadavg()[0],
     }
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args(argv)
-    result = run(quick=args.quick)
-    text = json.dumps(result, indent=1)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text + "\n")
-    print(text)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -7,7 +7,7 @@ ends, and replays it offline with ``--compare``: a bag whose setpoints the offli
 does not reproduce (a node's wall-clock input timeout fired during the recording) is
 recorded again, up to ``--attempts`` times.
 
-    python -m tracked_ems.bags.record_graph --scenario default --duration 300 --out bags/default_300s
+    tracked-ems record-graph --scenario default --duration 300 --out bags/default_300s
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
 EXCLUDED = ("/rosout", "/parameter_events", "/planning/speed_profile")
@@ -72,16 +73,18 @@ def record(
     return usage
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser("record-graph", help="record a reference bag from the node graph")
     parser.add_argument("--scenario", default="default")
     parser.add_argument("--duration", type=float, required=True, help="sim seconds to record")
     parser.add_argument("--out", type=Path, required=True, help="bag folder to create")
     parser.add_argument("--rate", type=float, default=10.0, help="sim-time speed-up of the graph")
     parser.add_argument("--domain", type=int, default=64, help="ROS_DOMAIN_ID for the recording")
     parser.add_argument("--attempts", type=int, default=3, help="record again while the replay differs")
-    args = parser.parse_args(argv)
+    parser.set_defaults(func=run)
 
+
+def run(args: argparse.Namespace) -> int:
     from tracked_ems.bags.replay import describe_comparison, replay_bag
 
     for attempt in range(1, args.attempts + 1):
@@ -97,7 +100,3 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{args.out}: {size} bytes, {result.metrics()['steps']} setpoints")
             return 0
     return 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
