@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 from helpers import Proc, wait_for
 
-from tracked_ems.benchmarks.loadgen import load_topics, seq_of
 from tracked_ems.bags.reader import BagReader
+from tracked_ems.benchmarks.loadgen import load_topics, seq_of
 
 pytestmark = [pytest.mark.integration, pytest.mark.replay]
 

@@ -43,8 +43,8 @@ LIVE_RATE = 10.0
 
 def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, Any]:
     """Record ``duration_s`` of load at ``rate_hz``; the recorder's CPU share and losses."""
-    from tracked_ems.benchmarks.loadgen import load_topics, seq_of
     from tracked_ems.bags.reader import BagReader
+    from tracked_ems.benchmarks.loadgen import load_topics, seq_of
 
     env = _ros_env()
     bag = workdir / f"load_{int(rate_hz)}hz"
