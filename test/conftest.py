@@ -16,10 +16,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from helpers import DomainReservation, Proc, process_env, reserve_domain_id, start_process  # noqa: E402
+from helpers import DomainReservation, Proc, process_env, reserve_domain_id, start_process
 
 _reservation: DomainReservation | None = None
 

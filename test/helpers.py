@@ -1,7 +1,7 @@
 """Reusable helpers for tests that run real processes (nodes over DDS, CLI commands).
 
-Import from any test module as ``from helpers import ...`` (test/conftest.py puts this
-folder on sys.path).
+Import from any test module as ``from helpers import ...`` (setup.cfg's pytest ``pythonpath``
+lists this folder; child processes get it on PYTHONPATH from :func:`process_env`).
 
 - :func:`reserve_domain_id` picks a ROS_DOMAIN_ID no other running test session holds.
 - :func:`process_env` is the full environment a child process must inherit (the ROS
@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import IO, TypeVar
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+TEST_DIR = Path(__file__).resolve().parent
 DOMAIN_ID_ENV = "TRACKED_EMS_TEST_DOMAIN_ID"
 DOMAIN_ID_MIN = 1
 DOMAIN_ID_MAX = 101  # ids 1..101 are safe with Fast DDS's default port mapping
@@ -86,6 +87,8 @@ def process_env(extra: Mapping[str, str] | None = None) -> dict[str, str]:
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     env["PYTHONUNBUFFERED"] = "1"
+    # peer scripts under test/ (integration/msgs_peer.py) import the shared helpers by name, as the tests do
+    env["PYTHONPATH"] = os.pathsep.join([str(TEST_DIR), *filter(None, [env.get("PYTHONPATH")])])
     if extra:
         env.update(extra)
     return env

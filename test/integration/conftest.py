@@ -1,8 +1,2 @@
-"""Integration tests import their shared helpers (graph_helpers.py) from this folder."""
-
-from __future__ import annotations
-
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+"""Integration tests import their shared helpers (graph_helpers.py) by name: setup.cfg's pytest
+``pythonpath`` lists this folder."""

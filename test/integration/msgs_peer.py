@@ -15,12 +15,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import rclpy  # noqa: E402
-from msg_samples import MSG_NAMES, from_rclpy, rclpy_class, sample_fields, to_rclpy, typename  # noqa: E402
-from rclpy.executors import ExternalShutdownException  # noqa: E402
-from rclpy.node import Node  # noqa: E402
+import rclpy
+from msg_samples import (  # test/ on PYTHONPATH
+    MSG_NAMES,
+    from_rclpy,
+    rclpy_class,
+    sample_fields,
+    to_rclpy,
+    typename,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 
 TOPIC_PREFIX = "/tracked_ems_test/"
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from tracked_ems.planning.params import PlannerParams
 from tracked_ems.planning.speed_planner import SpeedProfile
+from tracked_ems.tables import read_table
 
 PATHS_DIR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "paths"
 TOL = 1e-6
@@ -18,8 +19,8 @@ def real_paths() -> list[Path]:
 
 
 def load_xy(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    return np.asarray(data["x_m"], dtype=float), np.asarray(data["y_m"], dtype=float)
+    table = read_table(path)
+    return table.column("x_m"), table.column("y_m")
 
 
 def violations(profile: SpeedProfile, params: PlannerParams, a0: float, curvature: np.ndarray,

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from tracked_ems.planning.curvature import path_geometry
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.speed_planner import plan_speed, segment_times_s, speed_limit_mps
+from tracked_ems.tables import read_table
 
 FloatArray = NDArray[np.float64]
 
@@ -42,8 +43,8 @@ def shared_paths_dir() -> Path | None:
 
 def read_xy(path: Path) -> tuple[FloatArray, FloatArray]:
     """x_m, y_m columns of a path CSV."""
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    return np.asarray(data["x_m"], dtype=np.float64), np.asarray(data["y_m"], dtype=np.float64)
+    table = read_table(path)
+    return table.column("x_m"), table.column("y_m")
 
 
 def synthetic_track(n_points: int = BENCH_POINTS) -> tuple[FloatArray, FloatArray]:

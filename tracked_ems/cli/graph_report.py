@@ -11,7 +11,6 @@ given) and writes run/plots/{soc,power,latency}.png.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ from tracked_ems.ems.mpc import charge_value_g_per_soc, load_mpc_params  # noqa:
 from tracked_ems.model.powertrain import Powertrain  # noqa: E402
 from tracked_ems.sim.closed_loop import RunResult  # noqa: E402
 from tracked_ems.sim.report import write_trace_csv  # noqa: E402
+from tracked_ems.tables import read_table  # noqa: E402
 
 MODES = ("mpc", "fallback_rule", "best_effort", "hold", "safe_idle")
 
@@ -58,11 +58,10 @@ def write_run(out: Path, result: RunResult, summary: dict[str, Any]) -> None:
 
 
 def read_trace(path: Path) -> dict[str, np.ndarray]:
-    with path.open() as handle:
-        rows = list(csv.DictReader(handle))
-    columns: dict[str, np.ndarray] = {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "mode"}
-    if "mode" in rows[0]:
-        columns["mode"] = np.array([r["mode"] for r in rows])
+    table = read_table(path)
+    columns: dict[str, np.ndarray] = {k: table.column(k) for k in table.header if k != "mode"}
+    if "mode" in table:
+        columns["mode"] = np.array(table.text("mode"))
     return columns
 
 

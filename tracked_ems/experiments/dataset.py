@@ -13,7 +13,6 @@ of the code that generates the data, so a change anywhere rebuilds.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import os
@@ -34,6 +33,7 @@ from tracked_ems.prediction.windows import Windows, concat_windows, resample_tra
 from tracked_ems.sim.drivers import drive_scenario
 from tracked_ems.sim.motion import DriverParams, load_driver_params
 from tracked_ems.sim.scenario import PathScenario, load_scenario
+from tracked_ems.tables import read_table
 
 FloatArray = NDArray[np.float64]
 
@@ -257,17 +257,12 @@ def drive_windows(
 
 def read_cycle(path: Path) -> tuple[FloatArray, FloatArray]:
     """(time_s, speed_mps) of a recorded cycle CSV (``time_s`` or ``cycle_sec``, ``speed_m_s``)."""
-    with path.open(newline="", encoding="utf-8-sig") as handle:
-        rows = list(csv.DictReader(handle))
-    if not rows:
+    table = read_table(path)
+    if table.n_rows == 0:
         raise InputError(f"{path}: empty cycle")
-    time_key = "time_s" if "time_s" in rows[0] else "cycle_sec"
-    try:
-        t = np.array([float(r[time_key]) for r in rows])
-        v = np.array([float(r["speed_m_s"]) for r in rows])
-    except (KeyError, ValueError) as exc:
-        raise InputError(f"{path}: expected columns time_s|cycle_sec and speed_m_s ({exc})") from None
-    return t, v
+    if "speed_m_s" not in table or not ("time_s" in table or "cycle_sec" in table):
+        raise InputError(f"{path}: expected columns time_s|cycle_sec and speed_m_s, got {','.join(table.header)}")
+    return table.column("time_s" if "time_s" in table else "cycle_sec"), table.column("speed_m_s")
 
 
 def cycle_windows(path: Path, predictor: PredictorParams, gap_s: float = 1.5) -> Windows | None:

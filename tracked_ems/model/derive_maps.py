@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from tracked_ems.errors import InputError
 from tracked_ems.model.params import PowertrainParams
+from tracked_ems.tables import Table, read_table
 
 FloatArray = NDArray[np.float64]
 
@@ -35,18 +36,11 @@ GENERATOR_STEM = "generator/adv_gc_pm63_mannesmann_sachs"
 BATTERY_STEM = "battery/adv_ess_li7_saft_liion"
 
 
-def _read(path: Path) -> dict[str, FloatArray]:
-    with path.open(newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    if not rows:
+def _read(path: Path) -> Table:
+    table = read_table(path)
+    if table.n_rows == 0:
         raise InputError(f"{path}: no rows")
-    out: dict[str, FloatArray] = {}
-    for key in rows[0]:
-        try:
-            out[key] = np.array([float(r[key]) for r in rows])
-        except ValueError:
-            continue  # non-numeric column (e.g. a description)
-    return out
+    return table
 
 
 def _grid(

@@ -6,7 +6,7 @@ to the grid; curves are piecewise linear, clamped at their ends. No extrapolatio
 
 from __future__ import annotations
 
-import csv
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -17,19 +17,13 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import RegularGridInterpolator
 
 from tracked_ems.errors import InputError
+from tracked_ems.tables import read_table
 
 FloatArray = NDArray[np.float64]
 
 
 def maps_dir() -> Path:
     return Path(str(resources.files("tracked_ems") / "data" / "maps"))
-
-
-def _read_csv(path: Path) -> dict[str, FloatArray]:
-    with path.open(newline="") as handle:
-        rows = [r for r in csv.reader(handle) if r and not r[0].startswith("#")]
-    header, body = rows[0], rows[1:]
-    return {h: np.array([float(r[i]) for r in body]) for i, h in enumerate(header)}
 
 
 @dataclass(frozen=True)
@@ -52,7 +46,7 @@ class Map2D:
         return out
 
     @classmethod
-    def from_tidy(cls, data: dict[str, FloatArray], value_key: str) -> Map2D:
+    def from_tidy(cls, data: Mapping[str, FloatArray], value_key: str) -> Map2D:
         speeds = np.unique(data["speed_rpm"])
         torques = np.unique(data["torque_nm"])
         table = np.full((speeds.size, torques.size), np.nan)
@@ -91,11 +85,11 @@ class ComponentMaps:
 def load_maps(folder: Path | None = None) -> ComponentMaps:
     """Read the derived tables (default: the shipped ones)."""
     root = folder if folder is not None else maps_dir()
-    fuel = _read_csv(root / "engine_fuel_map.csv")
-    eng_max = _read_csv(root / "engine_max_torque.csv")
-    eff = _read_csv(root / "generator_efficiency_map.csv")
-    gen_max = _read_csv(root / "generator_max_torque.csv")
-    bat = _read_csv(root / "battery_rint.csv")
+    fuel = read_table(root / "engine_fuel_map.csv")
+    eng_max = read_table(root / "engine_max_torque.csv")
+    eff = read_table(root / "generator_efficiency_map.csv")
+    gen_max = read_table(root / "generator_max_torque.csv")
+    bat = read_table(root / "battery_rint.csv")
     return ComponentMaps(
         engine_fuel_gps=Map2D.from_tidy(fuel, "fuel_rate_gps"),
         engine_max_torque_nm=Curve(eng_max["speed_rpm"], eng_max["torque_nm"]),
