@@ -102,3 +102,11 @@ def test_prediction_does_not_import_sim() -> None:
 @pytest.mark.xfail(strict=False, reason="H4 bags branch: bags/replay.py still runs the nodes")
 def test_bags_do_not_import_rclpy_or_ros() -> None:
     assert offending(("bags",), ("rclpy", "tracked_ems.ros")) == {}
+
+
+@pytest.mark.parametrize("module", ["tracked_ems.errors", "tracked_ems.config", "tracked_ems.tables"])
+def test_the_bottom_imports_nothing_of_the_package_above_it(module: str) -> None:
+    """errors, config and tables sit under model: they may import only each other."""
+    bottom = ("tracked_ems.errors", "tracked_ems.config", "tracked_ems.tables")
+    ours = {i for i in imports_by_module()[module] if i.startswith("tracked_ems.")}
+    assert {i for i in ours if not any(i == b or i.startswith(b + ".") for b in bottom)} == set()
