@@ -12,7 +12,6 @@ shared data is present, else a deterministic synthetic closed track of the same 
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.experiments.dataset import shared_data_dir
 from tracked_ems.planning.curvature import path_geometry
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.speed_planner import plan_speed, segment_times_s, speed_limit_mps
@@ -29,15 +29,12 @@ from tracked_ems.tables import read_table
 FloatArray = NDArray[np.float64]
 
 BENCH_POINTS = 2000
-_DATA_ENV = "TRACKED_EMS_SHARED_DATA"
 _BENCH_PATH = "tumftm_suzuka_centerline.csv"
 
 
 def shared_paths_dir() -> Path | None:
     """``$TRACKED_EMS_SHARED_DATA/paths`` or ``../shared/data/paths`` beside the repository, if present."""
-    env = os.environ.get(_DATA_ENV)
-    base = Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "data"
-    paths = base / "paths"
+    paths = shared_data_dir() / "paths"
     return paths if paths.is_dir() else None
 
 

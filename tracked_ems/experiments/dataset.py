@@ -38,7 +38,7 @@ from tracked_ems.tables import read_table
 FloatArray = NDArray[np.float64]
 
 DATASET_VERSION = 2
-SHARED_DATA_ENV = "TRACKED_EMS_SHARED_DATA"  # the same variable the planner benchmark reads
+SHARED_DATA_ENV = "TRACKED_EMS_SHARED_DATA"  # also where the planner benchmark finds its path
 _NO_LIMIT_MPS = 100.0  # per-point speed limit outside the zones: the planner's global v_max applies
 _PACKAGE = Path(__file__).resolve().parents[1]
 # Code whose behaviour shapes the windows: a change in any of it invalidates the cache.
