@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from tracked_ems.cli.record_graph import process_cpu_s
+
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH = ROOT / "scripts" / "launch_graph.sh"
 SCENARIO = "stop_and_go"
@@ -37,11 +39,6 @@ NODES = ("speed_planner", "velocity_predictor", "ems", "plant_sim")
 SAMPLE_PERIOD_S = 0.5
 SPEED_UP_TRIES = 6
 SPEED_UP_STEP = 1.5  # rates tried go up or down by this factor
-
-
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _rss_mb(pid: int) -> float:
@@ -69,7 +66,7 @@ def launch(out: Path, rate: float, duration_s: float, sample: bool = False) -> d
                 now = time.monotonic()
                 for name in NODES:
                     with contextlib.suppress(FileNotFoundError, ProcessLookupError, KeyError):
-                        samples[name].append((now, _cpu_s(pids[name]), _rss_mb(pids[name])))
+                        samples[name].append((now, process_cpu_s(pids[name]), _rss_mb(pids[name])))
             time.sleep(SAMPLE_PERIOD_S)  # a sampling period, not a synchronisation
     if proc.returncode != 0:
         raise RuntimeError(f"launch_graph.sh exited {proc.returncode}: {log_path.read_text(errors='replace')[-2000:]}")
