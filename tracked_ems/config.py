@@ -132,7 +132,7 @@ PARAMETER_FILES: dict[str, dict[str, str]] = {
         "battery": "tracked_ems.model.params:BatteryParams",
         "limits": "tracked_ems.model.params:Limits",
     },
-    "driver": {"driver": "tracked_ems.sim.driver:DriverParams"},
+    "driver": {"driver": "tracked_ems.sim.motion:DriverParams"},
     "speed_planner": {"": "tracked_ems.planning.params:PlannerParams"},
     "velocity_predictor": {
         "": "tracked_ems.prediction.params:PredictorParams",

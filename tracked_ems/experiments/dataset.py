@@ -1,4 +1,4 @@
-"""The prediction data set: windows from driving real paths, split by path, cached.
+"""The prediction data set (experiments, above sim): windows from driving real paths, split by path, cached.
 
 Each path is driven several times ("variants"): variant 0 as given, the others with a
 different driver seed and, in turn, the loop driven backwards, a synthetic smooth
@@ -13,7 +13,6 @@ of the code that generates the data, so a change anywhere rebuilds.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import os
@@ -31,22 +30,23 @@ from tracked_ems.model.derive_maps import SHARED_DATA
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.prediction.params import PredictorParams
 from tracked_ems.prediction.windows import Windows, concat_windows, resample_trace_mps, windows_from_speeds
-from tracked_ems.sim.drive import drive_scenario
-from tracked_ems.sim.driver import DriverParams, load_driver_params
+from tracked_ems.sim.drivers import drive_scenario
+from tracked_ems.sim.motion import DriverParams, load_driver_params
 from tracked_ems.sim.scenario import PathScenario, load_scenario
+from tracked_ems.tables import read_table
 
 FloatArray = NDArray[np.float64]
 
 DATASET_VERSION = 2
-SHARED_DATA_ENV = "TRACKED_EMS_SHARED_DATA"  # the same variable the planner benchmark reads
+SHARED_DATA_ENV = "TRACKED_EMS_SHARED_DATA"  # also where the planner benchmark finds its path
 _NO_LIMIT_MPS = 100.0  # per-point speed limit outside the zones: the planner's global v_max applies
 _PACKAGE = Path(__file__).resolve().parents[1]
 # Code whose behaviour shapes the windows: a change in any of it invalidates the cache.
 _SOURCES = (
-    "prediction/dataset.py",
+    "experiments/dataset.py",
     "prediction/windows.py",
-    "sim/drive.py",
-    "sim/driver.py",
+    "sim/drivers.py",
+    "sim/motion.py",
     "sim/scenario.py",
 )
 _SOURCE_DIRS = ("planning",)
@@ -257,17 +257,12 @@ def drive_windows(
 
 def read_cycle(path: Path) -> tuple[FloatArray, FloatArray]:
     """(time_s, speed_mps) of a recorded cycle CSV (``time_s`` or ``cycle_sec``, ``speed_m_s``)."""
-    with path.open(newline="", encoding="utf-8-sig") as handle:
-        rows = list(csv.DictReader(handle))
-    if not rows:
+    table = read_table(path)
+    if table.n_rows == 0:
         raise InputError(f"{path}: empty cycle")
-    time_key = "time_s" if "time_s" in rows[0] else "cycle_sec"
-    try:
-        t = np.array([float(r[time_key]) for r in rows])
-        v = np.array([float(r["speed_m_s"]) for r in rows])
-    except (KeyError, ValueError) as exc:
-        raise InputError(f"{path}: expected columns time_s|cycle_sec and speed_m_s ({exc})") from None
-    return t, v
+    if "speed_m_s" not in table or not ("time_s" in table or "cycle_sec" in table):
+        raise InputError(f"{path}: expected columns time_s|cycle_sec and speed_m_s, got {','.join(table.header)}")
+    return table.column("time_s" if "time_s" in table else "cycle_sec"), table.column("speed_m_s")
 
 
 def cycle_windows(path: Path, predictor: PredictorParams, gap_s: float = 1.5) -> Windows | None:
