@@ -16,13 +16,8 @@ import pytest
 from helpers import REPO_ROOT, Proc, wait_for
 
 from tracked_ems.bags.reader import BagReader
-from tracked_ems.bags.replay import (
-    Setpoint,
-    Tolerance,
-    compare_setpoints,
-    describe_comparison,
-    recorded_setpoints,
-)
+from tracked_ems.replay.compare import Tolerance, compare_setpoints, describe_comparison, recorded_setpoints
+from tracked_ems.ros.convert import SetpointSample, setpoint_from_msg, stamp_to_s
 
 pytestmark = [pytest.mark.integration, pytest.mark.replay]
 
@@ -56,16 +51,14 @@ def test_live_nodes_reproduce_the_recorded_setpoints(start_proc: Callable[..., P
 
     context = rclpy.Context()
     rclpy.init(context=context)
-    got: dict[float, Setpoint] = {}
+    got: dict[float, SetpointSample] = {}
     try:
         probe = rclpy.create_node("setpoint_probe", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(probe)
 
         def on_setpoint(msg: GensetSetpoint) -> None:
-            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            got.setdefault(round(t, 9), Setpoint(t, msg.engine_speed_rpm, msg.generator_torque_nm,
-                                                 msg.genset_power_w, str(msg.mode)))  # fmt: skip
+            got.setdefault(round(stamp_to_s(msg.header.stamp), 9), setpoint_from_msg(msg))
 
         sub = probe.create_subscription(GensetSetpoint, "/ems/genset_setpoint", on_setpoint,
                                         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))  # fmt: skip
@@ -94,12 +87,8 @@ def test_live_nodes_reproduce_the_recorded_setpoints(start_proc: Callable[..., P
     finally:
         rclpy.try_shutdown(context=context)
 
-    # Modes: the recording stores names, the probe the numbers; compare the numbers.
-    mode_numbers = {"mpc": "0", "fallback_rule": "1", "best_effort": "2", "hold": "3", "safe_idle": "4"}
-    recorded = [Setpoint(s.t_s, s.engine_speed_rpm, s.generator_torque_nm, s.genset_power_w, mode_numbers[s.mode])
-                for s in expected]  # fmt: skip
     live = [s for s in got.values() if s.t_s * 1e9 < end_ns]
-    comparison = compare_setpoints(recorded, live, Tolerance())
+    comparison = compare_setpoints(expected, live, Tolerance())
     report = "\n".join(describe_comparison(comparison))
-    assert comparison["matched"] == len(recorded), report
-    assert comparison["differing_steps"] <= (1 - MIN_EQUAL_FRACTION) * len(recorded), report
+    assert comparison["matched"] == len(expected), report
+    assert comparison["differing_steps"] <= (1 - MIN_EQUAL_FRACTION) * len(expected), report

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 from helpers import Proc, wait_for
 
-from tracked_ems.bags.loadgen import load_topics, seq_of
 from tracked_ems.bags.reader import BagReader
+from tracked_ems.benchmarks.loadgen import load_topics, seq_of
 
 pytestmark = [pytest.mark.integration, pytest.mark.replay]
 
@@ -44,7 +44,7 @@ def recorder_args(bag: Path, *extra: str) -> list[str]:
 
 
 def loadgen_args(duration_s: float) -> list[str]:
-    return ["-m", "tracked_ems.bags.loadgen", "--rate-hz", str(RATE_HZ), "--duration-s", str(duration_s)]
+    return ["-m", "tracked_ems.benchmarks.loadgen", "--rate-hz", str(RATE_HZ), "--duration-s", str(duration_s)]
 
 
 def sequences(bag: Path) -> tuple[BagReader, dict[str, list[int]]]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import heapq
 import struct
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 from rosbags.interfaces import Qos, QosDurability, QosReliability
@@ -20,21 +20,21 @@ from rosbags.interfaces import Qos, QosDurability, QosReliability
 from tracked_ems.bags.reader import BagReader, RawMessage
 from tracked_ems.bags.typestore import typestore
 from tracked_ems.errors import InputError
-from tracked_ems.ros.topics import GRAPH_TOPICS, INPUT_TOPICS, LATCHED_TOPICS, OPTIONAL_INPUT_TOPICS
 
 NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)
 class PlaybackOptions:
-    """What to play: ``topics`` (optional inputs the bag lacks are skipped); the window
-    ``[start_offset_s, end_offset_s)`` in seconds from the bag's first message
+    """What to play: ``topics`` (those of ``optional_topics`` the bag lacks are skipped); the
+    window ``[start_offset_s, end_offset_s)`` in seconds from the bag's first message
     (``end_offset_s`` None = to the end); ``rate`` (×)."""
 
-    topics: tuple[str, ...] = INPUT_TOPICS
+    topics: tuple[str, ...]
     start_offset_s: float = 0.0
     end_offset_s: float | None = None
     rate: float = 1.0
+    optional_topics: frozenset[str] = frozenset()
 
     def __post_init__(self) -> None:
         if not self.rate > 0:
@@ -51,21 +51,23 @@ class PlaybackOptions:
 
 @dataclass(frozen=True)
 class TopicQos:
-    """The QoS the player offers on a topic: the recorded publishers' when the bag has
-    it; otherwise the graph's for its own topics (reliable; transient-local only for the
-    latched path topics), and reliable + transient-local (compatible with every
-    subscriber) for any other topic."""
+    """The QoS the player offers on a topic: the recorded publishers' when the bag has it,
+    otherwise the caller's fallback for the topic (the graph's QoS for its own topics), and
+    reliable + transient-local (compatible with every subscriber) for any other topic."""
 
     reliable: bool
     transient_local: bool
 
     @classmethod
-    def from_recorded(cls, topic: str, offered: Sequence[Qos]) -> TopicQos:
+    def from_recorded(cls, offered: Sequence[Qos], fallback: TopicQos | None = None) -> TopicQos:
         if not offered:
-            return cls(reliable=True, transient_local=topic in LATCHED_TOPICS or topic not in GRAPH_TOPICS)
+            return fallback if fallback is not None else ANY_SUBSCRIBER_QOS
         reliable = all(q.reliability != QosReliability.BEST_EFFORT for q in offered)
         transient = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
         return cls(reliable=reliable, transient_local=transient)
+
+
+ANY_SUBSCRIBER_QOS = TopicQos(reliable=True, transient_local=True)
 
 
 def header_stamp_ns(data: bytes) -> int | None:
@@ -86,13 +88,16 @@ def _starts_with_header(msgtype: str) -> bool:
 
 
 class Playback:
-    """The selected part of a bag, mapped onto wall time at ``options.rate``."""
+    """The selected part of a bag, mapped onto wall time at ``options.rate``; ``fallback_qos``:
+    the QoS to offer on a topic the bag has no recorded QoS for (see :class:`TopicQos`)."""
 
-    def __init__(self, reader: BagReader, options: PlaybackOptions) -> None:
+    def __init__(
+        self, reader: BagReader, options: PlaybackOptions, fallback_qos: Mapping[str, TopicQos] | None = None
+    ) -> None:
         self.reader = reader
         self.options = options
         topics = reader.topics
-        self.topics = tuple(t for t in options.topics if t in topics or t not in OPTIONAL_INPUT_TOPICS)
+        self.topics = tuple(t for t in options.topics if t in topics or t not in options.optional_topics)
         missing = [t for t in self.topics if t not in topics]
         if missing:
             raise InputError(
@@ -108,7 +113,8 @@ class Playback:
             span = (reader.end_ns - reader.start_ns) / NS_PER_S
             raise InputError(f"start offset {options.start_offset_s} s is past the bag's end ({span:.3f} s)")
         self.types = {t: topics[t].msgtype for t in self.topics}
-        self.qos = {t: TopicQos.from_recorded(t, topics[t].offered_qos) for t in self.topics}
+        fallback = fallback_qos or {}
+        self.qos = {t: TopicQos.from_recorded(topics[t].offered_qos, fallback.get(t)) for t in self.topics}
 
     @property
     def duration_s(self) -> float:

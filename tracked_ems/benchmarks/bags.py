@@ -1,6 +1,6 @@
 """Bag benchmarks: offline replay throughput, live replay, the recorder's CPU share.
 
-- ``replay``: offline replay (:func:`tracked_ems.bags.replay.replay_bag`) of a bag of the
+- ``replay``: offline replay (:func:`tracked_ems.replay.offline.replay_bag`) of a bag of the
   graph at its default rates: up to 30 min of the default scenario (it ends at 23 min)
   recorded by the graph for the benchmark (``bags/default_300s`` in quick mode); bag
   seconds per wall second of the replay loop (target >= 1000x), and of the whole command.
@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from tracked_ems.bags.record_graph import process_cpu_s, record
+from tracked_ems.cli.record_graph import process_cpu_s, record
 
 STRESS_RATE_HZ = 1200.0
 LONG_BAG_S = 1800.0  # "a 30 min bag"
@@ -43,8 +43,8 @@ LIVE_RATE = 10.0
 
 def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, Any]:
     """Record ``duration_s`` of load at ``rate_hz``; the recorder's CPU share and losses."""
-    from tracked_ems.bags.loadgen import load_topics, seq_of
     from tracked_ems.bags.reader import BagReader
+    from tracked_ems.benchmarks.loadgen import load_topics, seq_of
 
     env = _ros_env()
     bag = workdir / f"load_{int(rate_hz)}hz"
@@ -60,7 +60,7 @@ def recorder_cpu(rate_hz: float, duration_s: float, workdir: Path) -> dict[str, 
         load_log = workdir / f"{bag.name}.loadgen.log"
         with load_log.open("wb") as out:
             load = subprocess.Popen(
-                [sys.executable, "-m", "tracked_ems.bags.loadgen", "--rate-hz", str(rate_hz), "--duration-s",
+                [sys.executable, "-m", "tracked_ems.benchmarks.loadgen", "--rate-hz", str(rate_hz), "--duration-s",
                  str(duration_s)],
                 stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True,
             )  # fmt: skip
@@ -111,7 +111,7 @@ def _wait_for_text(log: Path, text: str, proc: subprocess.Popen[bytes], timeout_
 def replay_throughput(bag: Path) -> dict[str, Any]:
     """Offline replay of ``bag`` (in a child process: the replay owns rclpy's context)."""
     code = (
-        "import json, sys; from tracked_ems.bags.replay import replay_bag; "
+        "import json, sys; from tracked_ems.replay.offline import replay_bag; "
         "r = replay_bag(sys.argv[1], compare=True); m = r.metrics(); "
         "print(json.dumps({'bag_s': r.bag_span_s, 'loop_wall_s': r.loop_wall_s, 'wall_s': r.wall_s, "
         "'steps': m['steps'], 'solve_time_p50_s': m['solve_time_p50_s'], "

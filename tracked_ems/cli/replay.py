@@ -1,5 +1,5 @@
 """``tracked-ems replay BAG --json OUT [--compare]``: the planner, predictor and EMS nodes,
-headless, on a bag's recorded inputs (tracked_ems.bags.replay); writes the setpoints they
+headless, on a bag's recorded inputs (tracked_ems.replay); writes the setpoints they
 would have sent and the metrics, and with ``--compare`` the difference to the setpoints
 recorded in the bag.
 
@@ -56,8 +56,9 @@ def ros_args_from_sets(sets: list[str]) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from tracked_ems.bags.replay import Tolerance, describe_comparison, replay_bag
     from tracked_ems.cli.common import write_json
+    from tracked_ems.replay.compare import Tolerance, describe_comparison
+    from tracked_ems.replay.offline import replay_bag
 
     tolerance = Tolerance()
     for name, value in (("engine_speed_rpm", args.tol_speed_rpm), ("generator_torque_nm", args.tol_torque_nm),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 from bag_samples import NS, battery, genset_state, odom, path_msg, write_bag, write_input_bag
@@ -10,9 +11,14 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 
 from tracked_ems.bags.player import Playback, PlaybackOptions, TopicQos, header_stamp_ns
 from tracked_ems.bags.reader import BagReader
-from tracked_ems.ros.topics import REQUIRED_INPUT_TOPICS
+from tracked_ems.ros.topics import INPUT_TOPICS, OPTIONAL_INPUT_TOPICS, REQUIRED_INPUT_TOPICS
 
 pytestmark = pytest.mark.replay
+
+
+def options(**kwargs: Any) -> PlaybackOptions:
+    """As the player node plays by default: the graph's inputs, the speed limits only when present."""
+    return PlaybackOptions(**{"topics": INPUT_TOPICS, "optional_topics": OPTIONAL_INPUT_TOPICS, **kwargs})
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +29,7 @@ def reader(tmp_path_factory: pytest.TempPathFactory) -> BagReader:
 
 
 def test_whole_bag_at_rate_10(reader: BagReader) -> None:
-    pb = Playback(reader, PlaybackOptions(rate=10.0))
+    pb = Playback(reader, options(rate=10.0))
     assert pb.start_ns == 5 * NS and pb.end_ns == reader.end_ns + 1
     assert pb.due_s(5 * NS) == 0.0
     assert pb.due_s(7 * NS) == pytest.approx(0.2)  # 2 s of bag at x10
@@ -36,8 +42,7 @@ def test_whole_bag_at_rate_10(reader: BagReader) -> None:
 
 
 def test_window_and_topic_selection(reader: BagReader) -> None:
-    options = PlaybackOptions(topics=("/vehicle/battery",), start_offset_s=2.0, end_offset_s=3.0, rate=0.5)
-    pb = Playback(reader, options)
+    pb = Playback(reader, options(topics=("/vehicle/battery",), start_offset_s=2.0, end_offset_s=3.0, rate=0.5))
     times = [m.time_ns for m in pb.messages()]
     assert times == [7 * NS + k * NS // 10 for k in range(10)]
     assert pb.duration_s == pytest.approx(1.0)
@@ -46,7 +51,7 @@ def test_window_and_topic_selection(reader: BagReader) -> None:
 
 
 def test_end_past_the_bag_is_clamped(reader: BagReader) -> None:
-    pb = Playback(reader, PlaybackOptions(start_offset_s=9.0, end_offset_s=100.0))
+    pb = Playback(reader, options(start_offset_s=9.0, end_offset_s=100.0))
     assert pb.end_ns == reader.end_ns + 1
     assert min(m.time_ns for m in pb.messages()) >= 14 * NS
 
@@ -63,14 +68,14 @@ def test_end_past_the_bag_is_clamped(reader: BagReader) -> None:
 )
 def test_bad_options(kwargs: dict[str, object], message: str) -> None:
     with pytest.raises(ValueError, match=message):
-        PlaybackOptions(**kwargs)  # type: ignore[arg-type]
+        options(**kwargs)
 
 
 def test_bad_window_and_topics(reader: BagReader, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"start offset 50.0 s is past the bag's end \(9.950 s\)"):
-        Playback(reader, PlaybackOptions(start_offset_s=50.0))
+        Playback(reader, options(start_offset_s=50.0))
     with pytest.raises(ValueError, match="no topic /nope in the bag"):
-        Playback(reader, PlaybackOptions(topics=("/nope",)))
+        Playback(reader, options(topics=("/nope",)))
 
 
 def qos(reliability: QosReliability, durability: QosDurability) -> Qos:
@@ -79,17 +84,24 @@ def qos(reliability: QosReliability, durability: QosDurability) -> Qos:
 
 
 def test_topic_qos_follows_the_recorded_publishers() -> None:
-    # Nothing recorded: the graph's QoS for its topics, latched-compatible for others.
-    assert TopicQos.from_recorded("/planning/local_path", []) == TopicQos(reliable=True, transient_local=True)
-    assert TopicQos.from_recorded("/vehicle/odom", []) == TopicQos(reliable=True, transient_local=False)
-    assert TopicQos.from_recorded("/other/topic", []) == TopicQos(reliable=True, transient_local=True)
+    # Nothing recorded: the caller's fallback (the graph's QoS for its topics), else latched-compatible.
+    graph = TopicQos(reliable=True, transient_local=False)
+    assert TopicQos.from_recorded([], graph) == graph
+    assert TopicQos.from_recorded([]) == TopicQos(reliable=True, transient_local=True)
     latched = qos(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
     volatile = qos(QosReliability.RELIABLE, QosDurability.VOLATILE)
     lossy = qos(QosReliability.BEST_EFFORT, QosDurability.VOLATILE)
-    odom = "/vehicle/odom"
-    assert TopicQos.from_recorded(odom, [latched]) == TopicQos(reliable=True, transient_local=True)
-    assert TopicQos.from_recorded(odom, [latched, volatile]) == TopicQos(reliable=True, transient_local=False)
-    assert TopicQos.from_recorded(odom, [lossy]) == TopicQos(reliable=False, transient_local=False)
+    assert TopicQos.from_recorded([latched], graph) == TopicQos(reliable=True, transient_local=True)
+    assert TopicQos.from_recorded([latched, volatile], graph) == TopicQos(reliable=True, transient_local=False)
+    assert TopicQos.from_recorded([lossy], graph) == TopicQos(reliable=False, transient_local=False)
+
+
+def test_fallback_qos_applies_to_topics_without_recorded_qos(reader: BagReader) -> None:
+    """The test bag records no QoS: each played topic offers the caller's fallback or latched-compatible."""
+    volatile = TopicQos(reliable=True, transient_local=False)
+    pb = Playback(reader, options(), fallback_qos={"/vehicle/odom": volatile})
+    assert pb.qos["/vehicle/odom"] == volatile
+    assert pb.qos["/vehicle/battery"] == TopicQos(reliable=True, transient_local=True)
 
 
 def test_schedule_plays_a_message_not_before_its_stamp(tmp_path: Path) -> None:
@@ -105,7 +117,7 @@ def test_schedule_plays_a_message_not_before_its_stamp(tmp_path: Path) -> None:
         ("/vehicle/genset_state", 6 * NS, genset_state(6 * NS, 1500.0)),
     ]
     write_bag(tmp_path / "b", msgs)
-    pb = Playback(BagReader(tmp_path / "b"), PlaybackOptions())
+    pb = Playback(BagReader(tmp_path / "b"), options())
     order = [(m.topic, play) for play, m in pb.schedule()]
     assert order == [
         ("/vehicle/odom", 5 * NS),

@@ -7,7 +7,7 @@ ends, and replays it offline with ``--compare``: a bag whose setpoints the offli
 does not reproduce (a node's wall-clock input timeout fired during the recording) is
 recorded again, up to ``--attempts`` times.
 
-    python -m tracked_ems.bags.record_graph --scenario default --duration 300 --out bags/default_300s
+    python -m tracked_ems.cli.record_graph --scenario default --duration 300 --out bags/default_300s
 """
 
 from __future__ import annotations
@@ -82,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--attempts", type=int, default=3, help="record again while the replay differs")
     args = parser.parse_args(argv)
 
-    from tracked_ems.bags.replay import describe_comparison, replay_bag
+    from tracked_ems.replay.compare import describe_comparison
+    from tracked_ems.replay.offline import replay_bag
 
     for attempt in range(1, args.attempts + 1):
         if args.out.exists():

@@ -1,18 +1,21 @@
-"""tracked_ems.bags.replay.compare_setpoints / describe_comparison and the CLI's --set parsing:
+"""tracked_ems.replay.compare.compare_setpoints / describe_comparison and the CLI's --set parsing:
 hand-made setpoints, so every number in the verdict is known."""
 
 from __future__ import annotations
 
 import pytest
 
-from tracked_ems.bags.replay import Setpoint, Tolerance, compare_setpoints, describe_comparison
 from tracked_ems.cli.replay import ros_args_from_sets
+from tracked_ems.ems.strategy import Mode
+from tracked_ems.model.genset import GensetSetpoint
+from tracked_ems.replay.compare import Tolerance, compare_setpoints, describe_comparison
+from tracked_ems.ros.convert import SetpointSample
 
 pytestmark = pytest.mark.replay
 
 
-def sp(t: float, rpm: float, nm: float, mode: str = "mpc") -> Setpoint:
-    return Setpoint(t, rpm, nm, rpm * nm / 10.0, mode)
+def sp(t: float, rpm: float, nm: float, mode: Mode = Mode.MPC) -> SetpointSample:
+    return SetpointSample(t, GensetSetpoint(rpm, nm), mode, rpm * nm / 10.0)
 
 
 def test_equal_setpoints() -> None:
@@ -27,7 +30,7 @@ def test_equal_setpoints() -> None:
 
 def test_differences_missing_steps_and_modes() -> None:
     rec = [sp(0.0, 1500.0, 100.0), sp(1.0, 1600.0, 110.0), sp(2.0, 1700.0, 120.0)]
-    rep = [sp(0.0, 1500.0, 100.0 + 5e-7), sp(1.0, 1650.0, 110.0, mode="fallback_rule"), sp(3.0, 1.0, 1.0)]
+    rep = [sp(0.0, 1500.0, 100.0 + 5e-7), sp(1.0, 1650.0, 110.0, mode=Mode.FALLBACK_RULE), sp(3.0, 1.0, 1.0)]
     c = compare_setpoints(rec, rep, Tolerance())
     assert not c["equal_within_tolerance"]
     assert (c["matched"], c["differing_steps"], c["mode_mismatches"]) == (2, 1, 1)

@@ -1,5 +1,6 @@
-"""tracked_ems.bags.reader: round trips, filters, and every kind of bad input gives one
-clear ValueError line (or, for a cut file, the valid prefix and how much of it)."""
+"""tracked_ems.bags.reader (with bagdir, mcap_records, schemas): round trips, filters, and
+every kind of bad input gives one clear ValueError line (or, for a cut file, the valid
+prefix and how much of it)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from pathlib import Path
 import pytest
 from bag_samples import NS, battery, input_messages, odom, write_bag, write_input_bag
 
-from tracked_ems.bags.reader import MAGIC, BagReader, read_messages
+from tracked_ems.bags.mcap_records import MAGIC
+from tracked_ems.bags.reader import BagReader, read_messages
 from tracked_ems.bags.recorder import BagWriter
 from tracked_ems.ros.topics import GRAPH_TOPICS, REQUIRED_INPUT_TOPICS
 

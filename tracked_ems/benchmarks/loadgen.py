@@ -8,7 +8,7 @@ the last one (reliable QoS), then prints one line::
 
     loadgen: published 3000 per topic on 4 topics (12000) in 10.00 s
 
-Run: ``python -m tracked_ems.bags.loadgen --rate-hz 1200 --duration-s 10 [--prefix /load]``
+Run: ``python -m tracked_ems.benchmarks.loadgen --rate-hz 1200 --duration-s 10 [--prefix /load]``
 """
 
 from __future__ import annotations

@@ -1,0 +1,55 @@
+"""Find a bag's MCAP files on disk: a rosbag2 folder (``metadata.yaml`` listing its
+storage files; a recording split by size or duration lists several, read in that order),
+a folder holding just one ``.mcap`` (a recording that never got its ``metadata.yaml``),
+the ``metadata.yaml`` itself, or a bare ``.mcap``. Every refusal is one ``InputError``
+line naming the path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from tracked_ems.errors import InputError
+
+
+def mcap_files(path: Path) -> list[Path]:
+    """The MCAP files of the bag at ``path``, in reading order."""
+    if not path.exists():
+        raise InputError(f"{path}: no such file or folder")
+    if path.is_file() and path.name == "metadata.yaml":
+        path = path.parent
+    if path.is_file():
+        return [path]
+    meta = path / "metadata.yaml"
+    if meta.is_file():
+        return mcap_files_from_metadata(meta)
+    found = sorted(path.glob("*.mcap"))
+    if len(found) == 1:
+        return found
+    if not found:
+        raise InputError(f"{path}: not a bag (no metadata.yaml and no .mcap file)")
+    raise InputError(f"{path}: several .mcap files and no metadata.yaml; pass one file")
+
+
+def mcap_files_from_metadata(meta: Path) -> list[Path]:
+    """The storage files a rosbag2 ``metadata.yaml`` lists (MCAP, not file-compressed, all present)."""
+    try:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        storage = str(info.get("storage_identifier", ""))
+        files = [str(p) for p in info.get("relative_file_paths", [])]
+        compression = str(info.get("compression_mode", "") or "")
+    except (yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:
+        raise InputError(f"{meta}: not a rosbag2 metadata file ({type(exc).__name__})") from None
+    if storage != "mcap":
+        raise InputError(
+            f"{meta}: storage {storage!r} is not supported, only MCAP (ros2 bag convert can convert)"
+        )
+    if compression.lower() == "file":
+        raise InputError(f"{meta}: file-compressed bags are not supported; decompress the .mcap first")
+    if not files:
+        raise InputError(f"{meta}: lists no storage files")
+    missing = [f for f in files if not (meta.parent / f).is_file()]
+    if missing:
+        raise InputError(f"{meta}: lists {', '.join(missing)}, which {'is' if len(missing) == 1 else 'are'} missing")
+    return [meta.parent / f for f in files]

@@ -1,0 +1,270 @@
+"""MCAP records of one file, parsed here rather than with ``mcap.reader`` because that
+reader cannot tell a cut chunk from a corrupt one; record layouts follow the MCAP spec.
+
+:func:`read_index` indexes a file (schemas, channels, counts, time range) from its
+summary when the file is complete, otherwise from one scan that finds where the valid
+data ends (:class:`Truncation`); :func:`scan` then yields the stored messages in file
+order, each chunk sorted by log time (stable, so per-topic order is kept). Chunks may be
+uncompressed, zstd or lz4; a CRC mismatch or a cut compressed chunk ends the readable part.
+"""
+
+from __future__ import annotations
+
+import struct
+import sys
+import zlib
+from collections.abc import Collection, Iterator
+from dataclasses import dataclass, field
+from io import BytesIO
+from pathlib import Path
+from typing import IO
+
+from lz4.frame import decompress as lz4_decompress
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.records import Channel, Schema, Statistics
+
+from tracked_ems.errors import InputError
+
+if sys.version_info >= (3, 14):
+    from compression import zstd
+else:
+    from backports import zstd
+
+MAGIC = b"\x89MCAP0\r\n"
+SQLITE_MAGIC = b"SQLite format 3\x00"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_STATISTICS, OP_DATA_END = 0x0B, 0x0F
+FOOTER_SIZE = 9 + 20 + len(MAGIC)
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+_CHUNK_HEAD = struct.Struct("<QQQII")
+
+# (channel ids, start_ns, end_ns): which messages scan() yields.
+Selection = tuple[Collection[int], int, int]
+# (channel id, log time ns, CDR bytes) of one stored message.
+StoredMessage = tuple[int, int, bytes]
+
+
+@dataclass(frozen=True)
+class Truncation:
+    """Where a damaged or unfinished MCAP stops being readable."""
+
+    valid_bytes: int
+    total_bytes: int
+    reason: str
+
+    def describe(self, messages: int, start_ns: int, end_ns: int) -> str:
+        pct = 100.0 * self.valid_bytes / self.total_bytes if self.total_bytes else 0.0
+        span = f", t = {start_ns / 1e9:.3f} .. {end_ns / 1e9:.3f} s" if messages else ""
+        return (
+            f"bag truncated ({self.reason}): read the valid prefix, {self.valid_bytes} of "
+            f"{self.total_bytes} bytes ({pct:.1f} %), {messages} messages{span}"
+        )
+
+
+@dataclass
+class McapIndex:
+    """What a file holds: schemas and channels by id, message counts per channel, time range."""
+
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    counts: dict[int, int] = field(default_factory=dict)
+    start_ns: int = 2**63 - 1
+    end_ns: int = 0
+    truncation: Truncation | None = None
+
+
+def read_index(f: IO[bytes], path: Path, total: int) -> tuple[int, McapIndex]:
+    """Where the data section starts, and the file's index (summary, or a scan without one)."""
+    data_start = check_header(f, path, total)
+    index = index_from_summary(f, total)
+    if index is None:
+        index = McapIndex()
+        for _ in scan(f, data_start, total, index, select=None):
+            pass
+    return data_start, index
+
+
+def check_header(f: IO[bytes], path: Path, total: int) -> int:
+    """Validate magic and header record; return where the data section starts."""
+    head = f.read(len(SQLITE_MAGIC))
+    if not head:
+        raise InputError(f"{path}: empty file, not a bag")
+    if head.startswith(SQLITE_MAGIC):
+        raise InputError(f"{path}: a SQLite rosbag2 file; only MCAP bags are supported")
+    if not head.startswith(MAGIC):
+        raise InputError(f"{path}: not an MCAP file (starts with {head[:8]!r})")
+    f.seek(len(MAGIC))
+    raw = f.read(_RECORD_HEAD.size)
+    if len(raw) < _RECORD_HEAD.size:
+        raise InputError(f"{path}: MCAP file cut before its header record ({total} bytes)")
+    opcode, length = _RECORD_HEAD.unpack(raw)
+    if opcode != OP_HEADER or len(MAGIC) + _RECORD_HEAD.size + length > total:
+        raise InputError(f"{path}: MCAP header record missing or cut")
+    f.seek(length, 1)
+    return f.tell()
+
+
+# ---------------------------------------------------------------------- summary
+def index_from_summary(f: IO[bytes], total: int) -> McapIndex | None:
+    """Schemas, channels and counts from the summary section; None if there is none
+    (unfinished file) or it is unusable, then the caller scans."""
+    if total < len(MAGIC) * 2 + FOOTER_SIZE:
+        return None
+    f.seek(total - FOOTER_SIZE)
+    footer = f.read(FOOTER_SIZE)
+    if footer[-8:] != MAGIC or footer[0] != OP_FOOTER:
+        return None
+    (summary_start,) = struct.unpack_from("<Q", footer, 9)
+    if not 0 < summary_start < total - FOOTER_SIZE:
+        return None
+    f.seek(summary_start)
+    body = f.read(total - FOOTER_SIZE - summary_start)
+    index = McapIndex()
+    stats: Statistics | None = None
+    try:
+        for opcode, record, _end in records_in(body):
+            if opcode == OP_STATISTICS:
+                stats = Statistics.read(_record_stream(record))
+            else:
+                _index_definition(opcode, record, index)
+    except (McapError, struct.error, UnicodeDecodeError):
+        return None
+    if stats is None:
+        return None
+    index.counts = {cid: stats.channel_message_counts.get(cid, 0) for cid in index.channels}
+    index.start_ns, index.end_ns = stats.message_start_time, stats.message_end_time
+    return index
+
+
+def records_in(buf: bytes | memoryview) -> Iterator[tuple[int, memoryview, int]]:
+    """``(opcode, body, end offset)`` of each complete record in ``buf``; stops at a cut one."""
+    view = memoryview(buf)
+    pos, size = 0, len(view)
+    while pos + _RECORD_HEAD.size <= size:
+        opcode, length = _RECORD_HEAD.unpack_from(view, pos)
+        end = pos + _RECORD_HEAD.size + length
+        if end > size:
+            return
+        yield opcode, view[pos + _RECORD_HEAD.size : end], end
+        pos = end
+
+
+def _record_stream(body: bytes | memoryview) -> ReadDataStream:
+    return ReadDataStream(BytesIO(bytes(body)))
+
+
+def _index_definition(opcode: int, body: bytes | memoryview, index: McapIndex) -> None:
+    """Add a schema or channel record to ``index`` (other records are ignored)."""
+    if opcode == OP_SCHEMA:
+        schema = Schema.read(_record_stream(body))
+        index.schemas[schema.id] = schema
+    elif opcode == OP_CHANNEL:
+        channel = Channel.read(_record_stream(body))
+        index.channels[channel.id] = channel
+
+
+# ---------------------------------------------------------------------- scanning
+def scan(
+    f: IO[bytes], data_start: int, total: int, index: McapIndex, select: Selection | None
+) -> Iterator[StoredMessage]:
+    """Walk the data section, filling ``index`` (schemas, channels, counts, truncation).
+
+    With ``select = (channel_ids, start_ns, end_ns)`` yield ``(channel_id, log_time,
+    data)`` of the matching messages; with None only index.
+    """
+    f.seek(data_start)
+    pos = data_start
+    while True:
+        head = f.read(_RECORD_HEAD.size)
+        if len(head) < _RECORD_HEAD.size:
+            reason = (
+                "cut between records" if head else "file ends without the MCAP end records (not finalised)"
+            )
+            index.truncation = Truncation(pos, total, reason)
+            return
+        opcode, length = _RECORD_HEAD.unpack(head)
+        if opcode in (OP_DATA_END, OP_FOOTER):
+            return
+        body = f.read(length) if length <= total - pos else f.read()
+        cut = len(body) < length
+        if opcode == OP_CHUNK:
+            records, valid, damage = _chunk_records(body, cut, index, select)
+            yield from records
+            if damage:
+                where = pos + _RECORD_HEAD.size + valid
+                index.truncation = Truncation(where, total, f"{damage} at byte {pos}")
+                return
+        elif cut:
+            index.truncation = Truncation(pos, total, f"cut mid-record at byte {pos}")
+            return
+        else:
+            yield from _data_record(opcode, body, index, select)
+        pos += _RECORD_HEAD.size + length
+
+
+def _data_record(
+    opcode: int, body: bytes | memoryview, index: McapIndex, select: Selection | None
+) -> Iterator[StoredMessage]:
+    if opcode != OP_MESSAGE:
+        _index_definition(opcode, body, index)
+        return
+    cid, _seq, log_time, _pub = _MESSAGE_HEAD.unpack_from(body)
+    index.counts[cid] = index.counts.get(cid, 0) + 1
+    index.start_ns = min(index.start_ns, log_time)
+    index.end_ns = max(index.end_ns, log_time)
+    if select is not None and cid in select[0] and select[1] <= log_time < select[2]:
+        yield cid, log_time, bytes(body[_MESSAGE_HEAD.size :])
+
+
+def _chunk_records(
+    body: bytes, cut: bool, index: McapIndex, select: Selection | None
+) -> tuple[list[StoredMessage], int, str]:
+    """Messages of one chunk (sorted by log time), how many bytes of the chunk record were
+    usable, and what was wrong with it ('' if nothing). A cut uncompressed chunk gives up
+    the complete records it holds; a cut compressed one or a corrupt one gives none."""
+    head_end = _CHUNK_HEAD.size
+    if len(body) < head_end + 12:
+        return [], 0, "cut mid-chunk"
+    start_ns, end_ns, usize, crc, clen = _CHUNK_HEAD.unpack_from(body)
+    compression = body[head_end : head_end + clen].decode("utf-8", "replace")
+    data_at = head_end + clen + 8
+    (dlen,) = struct.unpack_from("<Q", body, head_end + clen) if len(body) >= data_at else (0,)
+    data = body[data_at : data_at + dlen]
+    if select is not None and (end_ns < select[1] or start_ns >= select[2]) and not cut:
+        # Outside the time window: count nothing, the index pass already did.
+        return [], len(body), ""
+    damage = ""
+    if cut:
+        if compression:
+            return [], 0, "cut mid-chunk"
+        damage = "cut mid-chunk"
+    else:
+        try:
+            data = _decompress(data, compression, usize)
+        except ValueError as exc:
+            return [], 0, str(exc)
+        if crc and zlib.crc32(data) != crc:
+            return [], 0, "chunk checksum mismatch"
+    out: list[StoredMessage] = []
+    consumed = 0
+    for opcode, record, end in records_in(data):
+        out.extend(_data_record(opcode, record, index, select))
+        consumed = end
+    out.sort(key=lambda m: m[1])
+    return out, (data_at + consumed if cut else len(body)), damage
+
+
+def _decompress(data: bytes, compression: str, size: int) -> bytes:
+    if compression == "":
+        raw = data
+    elif compression == "zstd":
+        raw = zstd.decompress(data)
+    elif compression == "lz4":
+        raw = lz4_decompress(data)
+    else:
+        raise InputError(f"unsupported chunk compression {compression!r}")
+    if len(raw) != size:
+        raise InputError(f"chunk decompressed to {len(raw)} bytes, header says {size}")
+    return bytes(raw)

@@ -1,0 +1,170 @@
+"""Offline replay: the graph's speed_planner, velocity_predictor and ems nodes run headless
+(:class:`tracked_ems.replay.headless.HeadlessGraph`) on a bag's recorded inputs, much faster
+than real time, and what the EMS would have sent is compared with the setpoints recorded in
+the bag (:mod:`tracked_ems.replay.compare`).
+
+The bag's messages are fed in the bag's order. The lockstep graph decides each period once
+its inputs of that instant are in, so the offline order gives the live decisions; only the
+live wall-clock timeouts (a node deciding without an input that came late) have no offline
+counterpart.
+
+Inputs are the vehicle's topics (``REQUIRED_INPUT_TOPICS``, the speed limits when
+present), and for a speed-trace recording (no local path) the recorded speed profile,
+which then comes from the vehicle side too.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tracked_ems.bags.reader import BagReader
+from tracked_ems.errors import InputError
+from tracked_ems.replay.compare import (
+    SETPOINT_FIELDS,
+    Tolerance,
+    compare_setpoints,
+    first_per_stamp,
+    mode_name,
+    recorded_setpoints,
+    setpoint_values,
+)
+from tracked_ems.replay.headless import HeadlessGraph
+from tracked_ems.ros.convert import SetpointSample
+from tracked_ems.ros.topics import (
+    GRAPH_TOPICS,
+    INPUT_TOPICS,
+    REQUIRED_INPUT_TOPICS,
+    TOPIC_DECISION,
+    TOPIC_PATH,
+    TOPIC_PROFILE,
+    TOPIC_SETPOINT,
+    message_class,
+)
+
+
+@dataclass
+class ReplayResult:
+    bag: str
+    inputs: dict[str, int]
+    setpoints: list[SetpointSample]
+    decisions: list[Any]  # EmsDecision messages, one per setpoint stamp
+    bag_span_s: float
+    wall_s: float
+    loop_wall_s: float
+    truncation: str = ""
+    warnings: dict[str, int] = field(default_factory=dict)
+    comparison: dict[str, Any] | None = None
+
+    def metrics(self) -> dict[str, Any]:
+        solve = np.array([float(d.solve_time_s) for d in self.decisions]) if self.decisions else np.zeros(0)
+        power = np.array([s.genset_power_w for s in self.setpoints])
+        dt = float(self.decisions[0].dt_s) if self.decisions else 0.0
+        return {
+            "steps": len(self.setpoints),
+            "modes": dict(sorted(Counter(mode_name(s) for s in self.setpoints).items())),
+            "solve_time_p50_s": float(np.median(solve)) if solve.size else 0.0,
+            "solve_time_p99_s": float(np.percentile(solve, 99)) if solve.size else 0.0,
+            "solve_time_max_s": float(solve.max()) if solve.size else 0.0,
+            "over_budget": int(sum(bool(d.over_budget) for d in self.decisions)),
+            "genset_energy_kwh": float(power.sum() * dt / 3.6e6) if power.size else 0.0,
+            "genset_power_mean_w": float(power.mean()) if power.size else 0.0,
+        }
+
+    def to_json(self) -> dict[str, Any]:
+        values = [setpoint_values(s) for s in self.setpoints]
+        columns = {
+            "t_s": [s.t_s for s in self.setpoints],
+            **{name: [v[name] for v in values] for name in SETPOINT_FIELDS},
+            "mode": [mode_name(s) for s in self.setpoints],
+        }
+        out: dict[str, Any] = {
+            "bag": self.bag,
+            "truncated": self.truncation or None,
+            "inputs": self.inputs,
+            "duration_s": self.bag_span_s,
+            "wall_s": self.wall_s,
+            "loop_wall_s": self.loop_wall_s,
+            "real_time_factor": self.bag_span_s / self.loop_wall_s if self.loop_wall_s > 0 else None,
+            "metrics": self.metrics(),
+            "node_warnings": self.warnings,
+            "setpoints": columns,
+        }
+        if self.comparison is not None:
+            out["compare"] = self.comparison
+        return out
+
+
+def replay_inputs(reader: BagReader) -> tuple[str, ...]:
+    """The topics of ``reader`` fed to the graph (see the module docstring)."""
+    topics = reader.topics
+    chosen = [t for t in INPUT_TOPICS if t in topics]
+    if TOPIC_PATH not in topics and TOPIC_PROFILE in topics:
+        chosen.append(TOPIC_PROFILE)  # a speed-trace recording: the vehicle side sent the plan
+    return tuple(chosen)
+
+
+def _check_inputs(reader: BagReader, compare: bool) -> tuple[str, ...]:
+    """The bag has what the replay needs (and the setpoints to compare with); its input topics."""
+    required = {t: GRAPH_TOPICS[t] for t in REQUIRED_INPUT_TOPICS if t != TOPIC_PATH}
+    if TOPIC_PROFILE not in reader.topics or TOPIC_PATH in reader.topics:
+        required[TOPIC_PATH] = GRAPH_TOPICS[TOPIC_PATH]
+    reader.require(required)
+    if compare:
+        reader.require({TOPIC_SETPOINT: GRAPH_TOPICS[TOPIC_SETPOINT]})
+    inputs = replay_inputs(reader)
+    for topic in inputs:
+        if reader.topics[topic].msgtype != GRAPH_TOPICS[topic]:
+            raise InputError(
+                f"{reader.path}: topic {topic} has type {reader.topics[topic].msgtype}, expected {GRAPH_TOPICS[topic]}"
+            )
+    return inputs
+
+
+def replay_bag(
+    path: str | Path,
+    *,
+    ros_args: Sequence[str] = (),
+    compare: bool = False,
+    tolerance: Tolerance | None = None,
+) -> ReplayResult:
+    """Replay ``path`` through the headless graph; with ``compare`` also diff the setpoints."""
+    started = time.perf_counter()
+    reader = BagReader(path)
+    inputs = _check_inputs(reader, compare)
+    classes = {t: message_class(GRAPH_TOPICS[t]) for t in inputs}
+    counts = dict.fromkeys(inputs, 0)
+    with HeadlessGraph(ros_args) as graph:
+        from rclpy.serialization import deserialize_message
+
+        loop_started = time.perf_counter()
+        for raw in reader.raw_messages(inputs):
+            graph.feed(raw.topic, deserialize_message(raw.data, classes[raw.topic]))
+            counts[raw.topic] += 1
+        loop_wall = time.perf_counter() - loop_started
+        setpoints, decisions = first_per_stamp(
+            graph.outputs.get(TOPIC_SETPOINT, []), graph.outputs.get(TOPIC_DECISION, [])
+        )
+        warnings = graph.warnings()
+    result = ReplayResult(
+        bag=str(path),
+        inputs=counts,
+        setpoints=setpoints,
+        decisions=decisions,
+        bag_span_s=(reader.end_ns - reader.start_ns) / 1e9,
+        wall_s=0.0,
+        loop_wall_s=loop_wall,
+        truncation=reader.truncation_note(),
+        warnings=warnings,
+    )
+    if compare:
+        recorded = recorded_setpoints(reader.raw_messages([TOPIC_SETPOINT]))
+        result.comparison = compare_setpoints(recorded, setpoints, tolerance or Tolerance())
+    result.wall_s = time.perf_counter() - started
+    return result
