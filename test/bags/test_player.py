@@ -1,4 +1,4 @@
-"""tracked_ems.bags.player: the playback window, rate arithmetic and QoS choice."""
+"""tracked_ems.bags.player: the playback window, rate arithmetic, QoS choice and wall-time pacing."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from bag_samples import NS, battery, genset_state, odom, path_msg, write_bag, write_input_bag
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
-from tracked_ems.bags.player import Playback, PlaybackOptions, TopicQos, header_stamp_ns
+from tracked_ems.bags.player import Pacer, Playback, PlaybackOptions, TopicQos, header_stamp_ns
 from tracked_ems.bags.reader import BagReader
 from tracked_ems.ros.topics import INPUT_TOPICS, OPTIONAL_INPUT_TOPICS, REQUIRED_INPUT_TOPICS
 
@@ -133,3 +133,39 @@ def test_schedule_plays_a_message_not_before_its_stamp(tmp_path: Path) -> None:
         == 7 * NS + 9
     )
     assert header_stamp_ns(b"\x00\x01") is None
+
+
+@pytest.mark.parametrize("keep_spacing", [True, False])
+def test_pacer_after_a_stall_keeps_the_spacing_or_catches_up(reader: BagReader, keep_spacing: bool) -> None:
+    """Odometry every 50 ms at x1; the player wakes 0.5 s late for the second message."""
+    pacer = Pacer(Playback(reader, options(topics=("/vehicle/odom",))), keep_spacing, clock_period_s=None)
+    pacer.start(100.0)
+    first = pacer.take_due(100.0)
+    assert first is not None and first[0] == 5 * NS
+    assert pacer.take_due(100.01) is None and pacer.wake_in_s(100.01) == pytest.approx(0.04)
+    assert pacer.take_due(100.55) is not None  # the late one goes out at once
+    assert pacer.worst_late_s == pytest.approx(0.5)
+    third = pacer.take_due(100.55)
+    if keep_spacing:  # 50 ms after the late one, as recorded
+        assert third is None and pacer.wake_in_s(100.55) == pytest.approx(0.05)
+    else:  # due 0.45 s ago: a catch-up burst
+        assert third is not None and third[0] == 5 * NS + 2 * NS // 20
+
+
+def test_pacer_ticks_the_clock_while_waiting_and_ends(reader: BagReader) -> None:
+    pb = Playback(reader, options(topics=("/vehicle/battery",), rate=2.0))  # battery every 0.1 s of bag
+    pacer = Pacer(pb, keep_spacing=True, clock_period_s=0.01)
+    pacer.start(0.0)
+    assert pacer.take_due(0.0) is not None
+    assert pacer.clock_tick(0.002) == pb.bag_time_ns(0.002) == 5 * NS + 4_000_000
+    assert pacer.clock_tick(0.005) is None  # next tick at 0.012 s
+    assert pacer.wake_in_s(0.005) == pytest.approx(0.007)
+    assert pacer.wake_in_s(0.049) == 0.0  # the tick of 0.012 s is overdue
+    assert pacer.clock_tick(0.049) == 5 * NS + 98_000_000
+    assert pacer.wake_in_s(0.049) == pytest.approx(0.001)  # the next message (0.05 s wall at x2) first
+    now_s, taken = 0.049, 1
+    while not pacer.done:  # keep_spacing: each message at least 0.05 s wall after the one before
+        now_s += pacer.wake_in_s(now_s)
+        taken += pacer.take_due(now_s) is not None
+        pacer.clock_tick(now_s)
+    assert taken == 100 and now_s == pytest.approx(99 * 0.05) and pacer.wake_in_s(now_s) == 0.0

@@ -154,4 +154,4 @@ def test_bad_bag_exits_2_with_one_line(start_proc: Callable[..., Proc], tmp_path
     )
     assert player.wait(timeout_s=30) == 2
     lines = [line for line in player.output().splitlines() if "error" in line]
-    assert lines == [f"bag_player: error: {junk}: not an MCAP file (starts with b'not a ba')"]
+    assert lines == [f"error: {junk}: not an MCAP file (starts with b'not a ba')"]  # run_node's one line

@@ -152,3 +152,60 @@ class Playback:
         """Bag time reached ``elapsed_s`` wall seconds after playback start (clamped to the window)."""
         t = self.start_ns + round(elapsed_s * self.options.rate * NS_PER_S)
         return max(self.start_ns, min(t, self.end_ns))
+
+
+class Pacer:
+    """A :class:`Playback` on wall time (``now_s``: any monotonic clock, seconds): which message
+    is due, when the next ``/clock`` tick is (every ``clock_period_s`` while waiting for a
+    message; None = no ticks), and when to wake up. ``keep_spacing``: a message taken late (the
+    player stalled) delays the rest of the schedule by as much, so no burst of catch-up
+    messages follows; otherwise the late messages are all due at once, as ``ros2 bag play``."""
+
+    def __init__(self, playback: Playback, keep_spacing: bool, clock_period_s: float | None) -> None:
+        self.playback = playback
+        self.keep_spacing = keep_spacing
+        self.clock_period_s = clock_period_s
+        self.worst_late_s = 0.0
+        self._schedule = playback.schedule()
+        self._pending: tuple[int, RawMessage] | None = None
+        self._origin_s = 0.0  # wall time of the window's start (moves after a stall with keep_spacing)
+        self._next_tick_s = 0.0
+
+    def start(self, now_s: float) -> None:
+        """Begin the window at ``now_s`` (reads the first message)."""
+        self._origin_s = now_s
+        self._pending = next(self._schedule, None)
+
+    @property
+    def done(self) -> bool:
+        return self._pending is None
+
+    def take_due(self, now_s: float) -> tuple[int, RawMessage] | None:
+        """``(play_ns, message)`` if the next message is due at ``now_s``, else None."""
+        if self._pending is None:
+            return None
+        late_s = now_s - self._origin_s - self.playback.due_s(self._pending[0])
+        if late_s < 0.0:
+            return None
+        self.worst_late_s = max(self.worst_late_s, late_s)
+        if self.keep_spacing and late_s > 0.0:
+            self._origin_s += late_s  # the rest of the schedule moves with this message
+        due, self._pending = self._pending, next(self._schedule, None)
+        return due
+
+    def clock_tick(self, now_s: float) -> int | None:
+        """The bag time to publish on /clock at ``now_s`` if a tick is due, else None."""
+        elapsed_s = now_s - self._origin_s
+        if self.clock_period_s is None or elapsed_s < self._next_tick_s:
+            return None
+        self._next_tick_s = elapsed_s + self.clock_period_s
+        return self.playback.bag_time_ns(elapsed_s)
+
+    def wake_in_s(self, now_s: float) -> float:
+        """Seconds from ``now_s`` to the next message or tick (0 when done)."""
+        if self._pending is None:
+            return 0.0
+        wake_s = self.playback.due_s(self._pending[0])
+        if self.clock_period_s is not None:
+            wake_s = min(wake_s, self._next_tick_s)
+        return max(0.0, wake_s - (now_s - self._origin_s))

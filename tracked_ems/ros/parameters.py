@@ -16,11 +16,14 @@ from dataclasses import dataclass, fields
 from typing import Any, Generic, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from tracked_ems.config import from_mapping, load_params
 from tracked_ems.errors import InputError
 from tracked_ems.prediction.params import PREDICTOR_NAMES
+from tracked_ems.ros.topics import INFRASTRUCTURE_TOPICS, INPUT_TOPICS
 
 T = TypeVar("T")
 
@@ -184,6 +187,61 @@ PLANT_SIM_SPECS = {
 }
 
 
+@dataclass(frozen=True)
+class BagPlayerParams:
+    """The bag player node (``bag_player``; no config file: defaults here, set with -p)."""
+
+    bag: str = ""
+    topics: tuple[str, ...] = INPUT_TOPICS
+    rate: float = 1.0
+    start_offset_s: float = 0.0
+    end_offset_s: float = 0.0  # 0 = to the end
+    clock: bool = True
+    clock_hz: float = 100.0
+    keep_spacing: bool = True
+    wait_for_subscribers_s: float = 5.0
+    wait_for_nodes: tuple[str, ...] = ()
+
+
+PLAYER_SPECS = {
+    "bag": ParamSpec("bag folder or .mcap file to play (required)", read_only=True),
+    "topics": ParamSpec("topics to publish (the speed limits only if the bag has them)", read_only=True),
+    "rate": ParamSpec("bag seconds per wall second", 0.01, 1000.0, read_only=True),
+    "start_offset_s": ParamSpec("start, s after the first message", 0.0, 1e7, read_only=True),
+    "end_offset_s": ParamSpec("end, s after the first message; 0 = end", 0.0, 1e7, read_only=True),
+    "clock": ParamSpec("publish /clock (also stepped to each message's time just before it)", read_only=True),
+    "clock_hz": ParamSpec("/clock rate between messages [1/s wall]", 1.0, 1000.0, read_only=True),
+    "keep_spacing": ParamSpec("after a stall, delay the schedule (false: catch up as ros2 bag play)",
+                              read_only=True),
+    "wait_for_subscribers_s": ParamSpec("start once every topic has a subscriber, or after this [s]", 0.0, 600.0,
+                                        read_only=True),
+    "wait_for_nodes": ParamSpec("also wait until these nodes subscribe and every subscription is matched",
+                                read_only=True),
+}
+
+
+@dataclass(frozen=True)
+class BagRecorderParams:
+    """The bag recorder node (``bag_recorder``; no config file: defaults here, set with -p)."""
+
+    output: str = ""  # bag folder to create; "" = bag_<date>_<time>
+    topics: tuple[str, ...] = ()  # () = the graph topics plus any discovered later
+    exclude_topics: tuple[str, ...] = INFRASTRUCTURE_TOPICS
+    queue_depth: int = 1000
+    discovery_period_s: float = 0.5
+    flush_period_s: float = 1.0  # 0 = never
+
+
+RECORDER_SPECS = {
+    "output": ParamSpec("bag folder to create; empty = bag_<date>_<time>", read_only=True),
+    "topics": ParamSpec("topics to record; empty: graph topics + discovered ones", read_only=True),
+    "exclude_topics": ParamSpec("topics never recorded", read_only=True),
+    "queue_depth": ParamSpec("subscription queue depth", 1, 100_000, read_only=True),
+    "discovery_period_s": ParamSpec("graph discovery period [s]", 0.05, 10.0, read_only=True),
+    "flush_period_s": ParamSpec("write chunks every [s], 0 = off", 0.0, 60.0, read_only=True),
+}
+
+
 def descriptor(name: str, value: Any, spec: ParamSpec) -> ParameterDescriptor:
     """The ROS descriptor of one parameter: its type from the default, range, description."""
     d = ParameterDescriptor(name=name, description=spec.description, read_only=spec.read_only)
@@ -197,6 +255,8 @@ def descriptor(name: str, value: Any, spec: ParamSpec) -> ParameterDescriptor:
         d.type = ParameterType.PARAMETER_DOUBLE
         if spec.lo is not None and spec.hi is not None:
             d.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
+    elif isinstance(value, tuple):  # tuple[str, ...] fields (topic and node names)
+        d.type = ParameterType.PARAMETER_STRING_ARRAY
     else:
         d.type = ParameterType.PARAMETER_STRING
     if spec.choices:
@@ -215,7 +275,9 @@ class DataclassParameters(Generic[T]):
             raise InputError(f"{cls.__name__}: no parameter description for {', '.join(missing)}")
         for full, name in self.names.items():
             value = getattr(defaults, name)
-            node.declare_parameter(full, value, descriptor(full, value, specs[name]))
+            # rclpy cannot type an empty list from its value: declare it typed, unset.
+            declared = (list(value) or Parameter.Type.STRING_ARRAY) if isinstance(value, tuple) else value
+            node.declare_parameter(full, declared, descriptor(full, value, specs[name]))
         self.value: T = self.build({})
 
     def owns(self, name: str) -> bool:
@@ -223,7 +285,13 @@ class DataclassParameters(Generic[T]):
 
     def build(self, changed: Mapping[str, Any]) -> T:
         """The dataclass from the current parameters with ``changed`` applied; ValueError if invalid."""
-        data = {name: changed[full] if full in changed else self.node.get_parameter(full).value
+        data = {name: changed[full] if full in changed else self._current(full)
                 for full, name in self.names.items()}
         where = f"{self.node.get_name()} parameters" + (f" {self.prefix}" if self.prefix else "")
         return from_mapping(self.cls, data, where)
+
+    def _current(self, full: str) -> Any:
+        try:
+            return self.node.get_parameter(full).value
+        except ParameterUninitializedException:  # an empty string array left unset
+            return ()
