@@ -153,6 +153,10 @@ class GraphNode(Node):
     def set_status(self, level: bytes, message: str) -> None:
         self.status_level, self.status_message = level, message
 
+    def drain(self, executor: SingleThreadedExecutor) -> None:
+        """After a stop signal, before ``stopping``: take what is still queued (a node overrides
+        this; the bag recorder writes what the middleware already delivered)."""
+
     def close(self) -> None:
         """Release resources before the node is destroyed (a node overrides this)."""
 
@@ -195,6 +199,8 @@ def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) ->
     try:
         while not stop and not node.finished:
             executor.spin_once(timeout_sec=0.1)
+        if stop:
+            node.drain(executor)
     finally:
         node.stopping = True
         if stop:
