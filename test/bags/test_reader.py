@@ -210,18 +210,24 @@ def test_required_topic_with_wrong_type(tmp_path: Path) -> None:
     )
 
 
-def test_unknown_type_without_schema(tmp_path: Path) -> None:
-    """A channel whose type is neither in the typestore nor described in the bag."""
+def one_message_mcap(path: Path, topic: str, msgtype: str, schema_text: bytes, data: bytes) -> Path:
+    """An MCAP written with the plain ``mcap`` writer: one channel, one ros2msg schema, one message at 1 s."""
     from mcap.writer import Writer
 
-    path = tmp_path / "unknown.mcap"
     with path.open("wb") as f:
         writer = Writer(f)
         writer.start(profile="ros2")
-        schema = writer.register_schema("acme_msgs/msg/Secret", "ros2msg", b"")
-        channel = writer.register_channel("/vehicle/odom", "cdr", schema)
-        writer.add_message(channel, log_time=NS, data=b"\x00\x01\x00\x00", publish_time=NS)
+        schema = writer.register_schema(msgtype, "ros2msg", schema_text)
+        channel = writer.register_channel(topic, "cdr", schema)
+        writer.add_message(channel, log_time=NS, data=data, publish_time=NS)
         writer.finish()
+    return path
+
+
+def test_unknown_type_without_schema(tmp_path: Path) -> None:
+    """A channel whose type is neither in the typestore nor described in the bag."""
+    path = one_message_mcap(tmp_path / "unknown.mcap", "/vehicle/odom", "acme_msgs/msg/Secret", b"",
+                            b"\x00\x01\x00\x00")  # fmt: skip
     reader = BagReader(path)
     assert reader.topics["/vehicle/odom"].msgtype == "acme_msgs/msg/Secret"
     with pytest.raises(ValueError) as exc:
@@ -231,8 +237,6 @@ def test_unknown_type_without_schema(tmp_path: Path) -> None:
 
 def test_foreign_type_with_schema_is_decoded(tmp_path: Path) -> None:
     """A type we do not know but the bag describes: decoded from its embedded schema."""
-    from mcap.writer import Writer
-
     from tracked_ems.bags.typestore import build_typestore
 
     store = build_typestore()
@@ -242,33 +246,19 @@ def test_foreign_type_with_schema_is_decoded(tmp_path: Path) -> None:
     raw = bytes(
         store.serialize_cdr(store.types["acme_msgs/msg/Probe"](depth_m=2.5, name="p1"), "acme_msgs/msg/Probe")
     )
-    path = tmp_path / "foreign.mcap"
-    with path.open("wb") as f:
-        writer = Writer(f)
-        writer.start(profile="ros2")
-        schema = writer.register_schema("acme_msgs/msg/Probe", "ros2msg", b"float64 depth_m\nstring name")
-        channel = writer.register_channel("/acme/probe", "cdr", schema)
-        writer.add_message(channel, log_time=NS, data=raw, publish_time=NS)
-        writer.finish()
+    path = one_message_mcap(tmp_path / "foreign.mcap", "/acme/probe", "acme_msgs/msg/Probe",
+                            b"float64 depth_m\nstring name", raw)  # fmt: skip
     ((topic, _, msg),) = list(read_messages(path))
     assert (topic, msg.depth_m, msg.name) == ("/acme/probe", 2.5, "p1")
 
 
 def test_our_type_with_a_different_embedded_definition_is_refused(tmp_path: Path) -> None:
     """A bag recorded with another version of GensetState must not be misread."""
-    from mcap.writer import Writer
-
     old = b"std_msgs/Header header\nfloat64 engine_speed_rpm\n" + b"=" * 80 + b"\nMSG: std_msgs/Header\n"
     old += b"builtin_interfaces/Time stamp\nstring frame_id\n" + b"=" * 80
     old += b"\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
-    path = tmp_path / "old.mcap"
-    with path.open("wb") as f:
-        writer = Writer(f)
-        writer.start(profile="ros2")
-        schema = writer.register_schema("tracked_ems_msgs/msg/GensetState", "ros2msg", old)
-        channel = writer.register_channel("/vehicle/genset_state", "cdr", schema)
-        writer.add_message(channel, log_time=NS, data=b"\x00\x01\x00\x00" + bytes(24), publish_time=NS)
-        writer.finish()
+    path = one_message_mcap(tmp_path / "old.mcap", "/vehicle/genset_state", "tracked_ems_msgs/msg/GensetState", old,
+                            b"\x00\x01\x00\x00" + bytes(24))  # fmt: skip
     with pytest.raises(ValueError) as exc:
         list(read_messages(path))
     assert "definition of tracked_ems_msgs/msg/GensetState differs from this version's" in one_line(exc)
