@@ -1,9 +1,10 @@
 """Bag playback without ROS: which stored messages to publish and when.
 
-The player node (:mod:`tracked_ems.ros.nodes.bag_player_node`) publishes what
-:meth:`Playback.messages` yields at :meth:`Playback.due_s` seconds of wall time after it
-started, and ``/clock`` at :meth:`Playback.bag_time_ns`; here is only the arithmetic and
-the checks, so it is tested without DDS. Bag time is the recorded log time (sim time
+A player (the ``bag_player`` node) publishes what :meth:`Playback.schedule` yields when
+:class:`Pacer` says it is due (:meth:`Playback.due_s` seconds of wall time after the start,
+shifted after a stall), and ``/clock`` at :meth:`Playback.bag_time_ns`; here is only the
+arithmetic and the checks, so it is tested without DDS, and what to play (topics, the QoS to
+offer where the bag recorded none) comes from the caller. Bag time is the recorded log time (sim time
 when the graph was recorded with ``use_sim_time``), so the nodes see the clock and the
 header stamps they would have seen on the vehicle.
 """
