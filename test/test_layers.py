@@ -99,7 +99,6 @@ def test_prediction_does_not_import_sim() -> None:
     assert offending(("prediction",), ("tracked_ems.sim",)) == {}
 
 
-@pytest.mark.xfail(strict=False, reason="H4 bags branch: bags/replay.py still runs the nodes")
 def test_bags_do_not_import_rclpy_or_ros() -> None:
     assert offending(("bags",), ("rclpy", "tracked_ems.ros")) == {}
 

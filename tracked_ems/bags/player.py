@@ -1,9 +1,10 @@
 """Bag playback without ROS: which stored messages to publish and when.
 
-The player node (:mod:`tracked_ems.ros.nodes.bag_player_node`) publishes what
-:meth:`Playback.messages` yields at :meth:`Playback.due_s` seconds of wall time after it
-started, and ``/clock`` at :meth:`Playback.bag_time_ns`; here is only the arithmetic and
-the checks, so it is tested without DDS. Bag time is the recorded log time (sim time
+A player (the ``bag_player`` node) publishes what :meth:`Playback.schedule` yields when
+:class:`Pacer` says it is due (:meth:`Playback.due_s` seconds of wall time after the start,
+shifted after a stall), and ``/clock`` at :meth:`Playback.bag_time_ns`; here is only the
+arithmetic and the checks, so it is tested without DDS, and what to play (topics, the QoS to
+offer where the bag recorded none) comes from the caller. Bag time is the recorded log time (sim time
 when the graph was recorded with ``use_sim_time``), so the nodes see the clock and the
 header stamps they would have seen on the vehicle.
 """
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import heapq
 import struct
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 from rosbags.interfaces import Qos, QosDurability, QosReliability
@@ -20,21 +21,21 @@ from rosbags.interfaces import Qos, QosDurability, QosReliability
 from tracked_ems.bags.reader import BagReader, RawMessage
 from tracked_ems.bags.typestore import typestore
 from tracked_ems.errors import InputError
-from tracked_ems.ros.topics import GRAPH_TOPICS, INPUT_TOPICS, LATCHED_TOPICS, OPTIONAL_INPUT_TOPICS
 
 NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)
 class PlaybackOptions:
-    """What to play: ``topics`` (optional inputs the bag lacks are skipped); the window
-    ``[start_offset_s, end_offset_s)`` in seconds from the bag's first message
+    """What to play: ``topics`` (those of ``optional_topics`` the bag lacks are skipped); the
+    window ``[start_offset_s, end_offset_s)`` in seconds from the bag's first message
     (``end_offset_s`` None = to the end); ``rate`` (×)."""
 
-    topics: tuple[str, ...] = INPUT_TOPICS
+    topics: tuple[str, ...]
     start_offset_s: float = 0.0
     end_offset_s: float | None = None
     rate: float = 1.0
+    optional_topics: frozenset[str] = frozenset()
 
     def __post_init__(self) -> None:
         if not self.rate > 0:
@@ -51,21 +52,23 @@ class PlaybackOptions:
 
 @dataclass(frozen=True)
 class TopicQos:
-    """The QoS the player offers on a topic: the recorded publishers' when the bag has
-    it; otherwise the graph's for its own topics (reliable; transient-local only for the
-    latched path topics), and reliable + transient-local (compatible with every
-    subscriber) for any other topic."""
+    """The QoS the player offers on a topic: the recorded publishers' when the bag has it,
+    otherwise the caller's fallback for the topic (the graph's QoS for its own topics), and
+    reliable + transient-local (compatible with every subscriber) for any other topic."""
 
     reliable: bool
     transient_local: bool
 
     @classmethod
-    def from_recorded(cls, topic: str, offered: Sequence[Qos]) -> TopicQos:
+    def from_recorded(cls, offered: Sequence[Qos], fallback: TopicQos | None = None) -> TopicQos:
         if not offered:
-            return cls(reliable=True, transient_local=topic in LATCHED_TOPICS or topic not in GRAPH_TOPICS)
+            return fallback if fallback is not None else ANY_SUBSCRIBER_QOS
         reliable = all(q.reliability != QosReliability.BEST_EFFORT for q in offered)
         transient = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
         return cls(reliable=reliable, transient_local=transient)
+
+
+ANY_SUBSCRIBER_QOS = TopicQos(reliable=True, transient_local=True)
 
 
 def header_stamp_ns(data: bytes) -> int | None:
@@ -86,13 +89,16 @@ def _starts_with_header(msgtype: str) -> bool:
 
 
 class Playback:
-    """The selected part of a bag, mapped onto wall time at ``options.rate``."""
+    """The selected part of a bag, mapped onto wall time at ``options.rate``; ``fallback_qos``:
+    the QoS to offer on a topic the bag has no recorded QoS for (see :class:`TopicQos`)."""
 
-    def __init__(self, reader: BagReader, options: PlaybackOptions) -> None:
+    def __init__(
+        self, reader: BagReader, options: PlaybackOptions, fallback_qos: Mapping[str, TopicQos] | None = None
+    ) -> None:
         self.reader = reader
         self.options = options
         topics = reader.topics
-        self.topics = tuple(t for t in options.topics if t in topics or t not in OPTIONAL_INPUT_TOPICS)
+        self.topics = tuple(t for t in options.topics if t in topics or t not in options.optional_topics)
         missing = [t for t in self.topics if t not in topics]
         if missing:
             raise InputError(
@@ -108,7 +114,8 @@ class Playback:
             span = (reader.end_ns - reader.start_ns) / NS_PER_S
             raise InputError(f"start offset {options.start_offset_s} s is past the bag's end ({span:.3f} s)")
         self.types = {t: topics[t].msgtype for t in self.topics}
-        self.qos = {t: TopicQos.from_recorded(t, topics[t].offered_qos) for t in self.topics}
+        fallback = fallback_qos or {}
+        self.qos = {t: TopicQos.from_recorded(topics[t].offered_qos, fallback.get(t)) for t in self.topics}
 
     @property
     def duration_s(self) -> float:
@@ -146,3 +153,60 @@ class Playback:
         """Bag time reached ``elapsed_s`` wall seconds after playback start (clamped to the window)."""
         t = self.start_ns + round(elapsed_s * self.options.rate * NS_PER_S)
         return max(self.start_ns, min(t, self.end_ns))
+
+
+class Pacer:
+    """A :class:`Playback` on wall time (``now_s``: any monotonic clock, seconds): which message
+    is due, when the next ``/clock`` tick is (every ``clock_period_s`` while waiting for a
+    message; None = no ticks), and when to wake up. ``keep_spacing``: a message taken late (the
+    player stalled) delays the rest of the schedule by as much, so no burst of catch-up
+    messages follows; otherwise the late messages are all due at once, as ``ros2 bag play``."""
+
+    def __init__(self, playback: Playback, keep_spacing: bool, clock_period_s: float | None) -> None:
+        self.playback = playback
+        self.keep_spacing = keep_spacing
+        self.clock_period_s = clock_period_s
+        self.worst_late_s = 0.0
+        self._schedule = playback.schedule()
+        self._pending: tuple[int, RawMessage] | None = None
+        self._origin_s = 0.0  # wall time of the window's start (moves after a stall with keep_spacing)
+        self._next_tick_s = 0.0
+
+    def start(self, now_s: float) -> None:
+        """Begin the window at ``now_s`` (reads the first message)."""
+        self._origin_s = now_s
+        self._pending = next(self._schedule, None)
+
+    @property
+    def done(self) -> bool:
+        return self._pending is None
+
+    def take_due(self, now_s: float) -> tuple[int, RawMessage] | None:
+        """``(play_ns, message)`` if the next message is due at ``now_s``, else None."""
+        if self._pending is None:
+            return None
+        late_s = now_s - self._origin_s - self.playback.due_s(self._pending[0])
+        if late_s < 0.0:
+            return None
+        self.worst_late_s = max(self.worst_late_s, late_s)
+        if self.keep_spacing and late_s > 0.0:
+            self._origin_s += late_s  # the rest of the schedule moves with this message
+        due, self._pending = self._pending, next(self._schedule, None)
+        return due
+
+    def clock_tick(self, now_s: float) -> int | None:
+        """The bag time to publish on /clock at ``now_s`` if a tick is due, else None."""
+        elapsed_s = now_s - self._origin_s
+        if self.clock_period_s is None or elapsed_s < self._next_tick_s:
+            return None
+        self._next_tick_s = elapsed_s + self.clock_period_s
+        return self.playback.bag_time_ns(elapsed_s)
+
+    def wake_in_s(self, now_s: float) -> float:
+        """Seconds from ``now_s`` to the next message or tick (0 when done)."""
+        if self._pending is None:
+            return 0.0
+        wake_s = self.playback.due_s(self._pending[0])
+        if self.clock_period_s is not None:
+            wake_s = min(wake_s, self._next_tick_s)
+        return max(0.0, wake_s - (now_s - self._origin_s))

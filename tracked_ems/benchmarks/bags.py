@@ -1,6 +1,6 @@
 """Bag benchmarks: offline replay throughput, live replay, the recorder's CPU share.
 
-- ``replay``: offline replay (:func:`tracked_ems.bags.replay.replay_bag`) of a bag of the
+- ``replay``: offline replay (:func:`tracked_ems.replay.offline.replay_bag`) of a bag of the
   graph at its default rates: up to 30 min of the default scenario (it ends at 23 min)
   recorded by the graph for the benchmark (``bags/default_300s`` in quick mode); bag
   seconds per wall second of the replay loop (target >= 1000x), and of the whole command.
@@ -111,7 +111,7 @@ def _wait_for_text(log: Path, text: str, proc: subprocess.Popen[bytes], timeout_
 def replay_throughput(bag: Path) -> dict[str, Any]:
     """Offline replay of ``bag`` (in a child process: the replay owns rclpy's context)."""
     code = (
-        "import json, sys; from tracked_ems.bags.replay import replay_bag; "
+        "import json, sys; from tracked_ems.replay.offline import replay_bag; "
         "r = replay_bag(sys.argv[1], compare=True); m = r.metrics(); "
         "print(json.dumps({'bag_s': r.bag_span_s, 'loop_wall_s': r.loop_wall_s, 'wall_s': r.wall_s, "
         "'steps': m['steps'], 'solve_time_p50_s': m['solve_time_p50_s'], "

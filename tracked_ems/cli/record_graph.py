@@ -84,8 +84,10 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(func=run)
 
 
+
 def run(args: argparse.Namespace) -> int:
-    from tracked_ems.bags.replay import describe_comparison, replay_bag
+    from tracked_ems.replay.compare import describe_comparison
+    from tracked_ems.replay.offline import replay_bag
 
     for attempt in range(1, args.attempts + 1):
         if args.out.exists():

@@ -18,7 +18,9 @@ from dataclasses import dataclass, fields
 from typing import Any, Generic, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from tracked_ems.config import from_mapping, load_params
 from tracked_ems.ems.dp import DpGrid
@@ -29,6 +31,7 @@ from tracked_ems.errors import InputError
 from tracked_ems.params import ParamInfo, check_ranges, param, param_infos
 from tracked_ems.planning.params import PlannerParams
 from tracked_ems.prediction.params import PredictorParams
+from tracked_ems.ros.topics import INFRASTRUCTURE_TOPICS, INPUT_TOPICS
 
 T = TypeVar("T")
 
@@ -100,6 +103,53 @@ class PlantSimParams:
             raise InputError("plant_sim.horizon_steps must be 0 or >= 2, got 1")
 
 
+@dataclass(frozen=True)
+class BagPlayerParams:
+    """The bag player node (``bag_player``; no config file: defaults here, set with -p)."""
+
+    bag: str = param("", unit="", read_only=True, description="bag folder or .mcap file to play (required)")
+    topics: tuple[str, ...] = param(INPUT_TOPICS, unit="", read_only=True,
+                                    description="topics to publish (the speed limits only if the bag has them)")
+    rate: float = param(1.0, unit="", lo=0.01, hi=1000.0, read_only=True, description="bag seconds per wall second")
+    start_offset_s: float = param(0.0, unit="s", lo=0.0, hi=1e7, read_only=True,
+                                  description="start, after the first message")
+    end_offset_s: float = param(0.0, unit="s", lo=0.0, hi=1e7, read_only=True,
+                                description="end, after the first message; 0 = to the end")
+    clock: bool = param(True, unit="", read_only=True,
+                        description="publish /clock (also stepped to each message's time just before it)")
+    clock_hz: float = param(100.0, unit="1/s", lo=1.0, hi=1000.0, read_only=True,
+                            description="/clock rate between messages (wall)")
+    keep_spacing: bool = param(True, unit="", read_only=True,
+                               description="after a stall, delay the schedule (false: catch up as ros2 bag play)")
+    wait_for_subscribers_s: float = param(5.0, unit="s", lo=0.0, hi=600.0, read_only=True,
+                                          description="start once every topic has a subscriber, or after this")
+    wait_for_nodes: tuple[str, ...] = param((), unit="", read_only=True,
+                                            description="also wait until these nodes subscribe and every "
+                                                        "subscription is matched")
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "bag_player")
+
+
+@dataclass(frozen=True)
+class BagRecorderParams:
+    """The bag recorder node (``bag_recorder``; no config file: defaults here, set with -p)."""
+
+    output: str = param("", unit="", read_only=True, description="bag folder to create; empty = bag_<date>_<time>")
+    topics: tuple[str, ...] = param((), unit="", read_only=True,
+                                    description="topics to record; empty: graph topics + discovered ones")
+    exclude_topics: tuple[str, ...] = param(INFRASTRUCTURE_TOPICS, unit="", read_only=True,
+                                            description="topics never recorded")
+    queue_depth: int = param(1000, unit="", lo=1, hi=100_000, read_only=True, description="subscription queue depth")
+    discovery_period_s: float = param(0.5, unit="s", lo=0.05, hi=10.0, read_only=True,
+                                      description="graph discovery period")
+    flush_period_s: float = param(1.0, unit="s", lo=0.0, hi=60.0, read_only=True,
+                                  description="write chunks every this long; 0 = off")
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "bag_recorder")
+
+
 def load_plant_sim_params() -> PlantSimParams:
     return load_params(PlantSimParams, "plant_sim")
 
@@ -122,6 +172,8 @@ DP_GRID_SPECS = param_infos(DpGrid)
 SUPERVISOR_SPECS = param_infos(SupervisorParams)
 TIMING_SPECS = param_infos(NodeTiming)
 PLANT_SIM_SPECS = param_infos(PlantSimParams)
+PLAYER_SPECS = param_infos(BagPlayerParams)
+RECORDER_SPECS = param_infos(BagRecorderParams)
 
 
 def descriptor(name: str, value: Any, info: ParamInfo) -> ParameterDescriptor:
@@ -145,6 +197,8 @@ def descriptor(name: str, value: Any, info: ParamInfo) -> ParameterDescriptor:
                 lo_f = math.nextafter(lo_f, math.inf)
             hi_f = sys.float_info.max if info.hi is None else float(info.hi)
             d.floating_point_range = [FloatingPointRange(from_value=lo_f, to_value=hi_f, step=0.0)]
+    elif isinstance(value, tuple):  # tuple[str, ...] fields (topic and node names)
+        d.type = ParameterType.PARAMETER_STRING_ARRAY
     else:
         d.type = ParameterType.PARAMETER_STRING
     if info.choices:
@@ -165,7 +219,9 @@ class DataclassParameters(Generic[T]):
         self.names = {f"{prefix}{f.name}": f.name for f in fields(cls)}  # type: ignore[arg-type]
         for full, name in self.names.items():
             value = getattr(defaults, name)
-            node.declare_parameter(full, value, descriptor(full, value, infos[name]))
+            # rclpy cannot type an empty list from its value: declare it typed, unset.
+            declared = (list(value) or Parameter.Type.STRING_ARRAY) if isinstance(value, tuple) else value
+            node.declare_parameter(full, declared, descriptor(full, value, infos[name]))
         self.value: T = self.build({})
 
     def owns(self, name: str) -> bool:
@@ -173,7 +229,13 @@ class DataclassParameters(Generic[T]):
 
     def build(self, changed: Mapping[str, Any]) -> T:
         """The dataclass from the current parameters with ``changed`` applied; ValueError if invalid."""
-        data = {name: changed[full] if full in changed else self.node.get_parameter(full).value
+        data = {name: changed[full] if full in changed else self._current(full)
                 for full, name in self.names.items()}
         where = f"{self.node.get_name()} parameters" + (f" {self.prefix}" if self.prefix else "")
         return from_mapping(self.cls, data, where)
+
+    def _current(self, full: str) -> Any:
+        try:
+            return self.node.get_parameter(full).value
+        except ParameterUninitializedException:  # an empty string array left unset
+            return ()
