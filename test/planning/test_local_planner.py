@@ -6,11 +6,15 @@ import numpy as np
 import pytest
 from planning_checks import PATHS_DIR, assert_within_limits, load_xy, violations
 
+from tracked_ems.errors import InputError
 from tracked_ems.planning.curvature import PathGeometry, path_geometry
 from tracked_ems.planning.local_planner import (
     LocalPlanner,
+    braking_profile,
     braking_speeds_mps,
     delayed,
+    grade_at_rad,
+    past_path_end,
     stitched_acceleration_mps2,
     stops_from_dwell,
 )
@@ -134,3 +138,29 @@ def test_delayed_profile_stands_first():
 
 def test_braking_speeds_reach_standstill():
     assert braking_speeds_mps(3.0, 1.5, 1.0).tolist() == [3.0, 1.5, 0.0, 0.0]
+
+
+def test_braking_profile_is_the_braking_speeds_at_uniform_times():
+    profile = braking_profile(3.0, 1.5, 1.0)
+    assert profile.v_mps.tolist() == [3.0, 1.5, 0.0, 0.0]
+    assert profile.t_s.tolist() == [0.0, 1.0, 2.0, 3.0]
+    assert profile.a_mps2.tolist() == [-1.5, -1.5, 0.0, 0.0]
+    assert profile.s_m.tolist() == [0.0, 2.25, 3.0, 3.0]  # v^2 / (2 d) = 3 m to standstill
+    assert profile.ends_at_stop
+
+
+def test_past_path_end_only_beyond_the_segment_tolerance():
+    geometry = straight(100.0)
+    assert not past_path_end(geometry, 100.0 + P.min_segment_m, P.min_segment_m)
+    assert past_path_end(geometry, 100.0 + P.min_segment_m + 1e-6, P.min_segment_m)
+    with pytest.raises(InputError):  # the planner itself refuses such a position
+        LocalPlanner(geometry, P).plan_from(100.0 + P.min_segment_m + 1e-6, 1.0)
+
+
+def test_grade_at_interpolates_between_points_and_keeps_the_first_of_merged_points():
+    geometry = path_geometry([0.0, 10.0, 10.0 + 1e-9, 20.0], [0.0, 0.0, 0.0, 0.0])
+    assert geometry.n_points == 3 and geometry.n_input_points == 4
+    grade = grade_at_rad(geometry, [0.0, 0.1, 0.5, 0.2], [0.0, 5.0, 10.0, 15.0, 25.0])
+    assert grade == pytest.approx([0.0, 0.05, 0.1, 0.15, 0.2])
+    with pytest.raises(InputError, match="one value per input path point"):
+        grade_at_rad(geometry, [0.0, 0.1], [0.0])

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tracked_ems.errors import InputError
 from tracked_ems.planning.params import PlannerParams
 from tracked_ems.planning.resample import (
     distance_at_times,
     mean_speeds_over_steps,
+    profile_from_speeds,
     speed_at_times,
     speeds_at_times,
     state_at_time,
@@ -54,3 +56,18 @@ def test_bad_sampling_raises(ramp: object, dt: float, n: int) -> None:
 def test_negative_time_raises(ramp: object) -> None:
     with pytest.raises(ValueError, match="times"):
         speed_at_times(ramp, [-1.0])
+
+
+def test_profile_from_speeds_round_trips_through_the_sampled_speeds():
+    speeds = np.array([0.0, 1.0, 3.0, 3.0, 2.0])
+    profile = profile_from_speeds(speeds, 0.5)
+    assert speeds_at_times(profile, 0.5, 4, include_start=True) == pytest.approx(speeds)
+    assert profile.s_m[-1] == pytest.approx(0.5 * (0.5 + 2.0 + 3.0 + 2.5))  # trapezoids
+    assert distance_at_times(profile, [1.0])[0] == pytest.approx(profile.s_m[2])
+    assert not profile.ends_at_stop and profile_from_speeds([1.0, 0.0], 1.0).ends_at_stop
+
+
+@pytest.mark.parametrize(("speeds", "dt_s"), [([], 1.0), ([1.0, -0.5], 1.0), ([1.0, np.nan], 1.0), ([1.0], 0.0)])
+def test_profile_from_speeds_rejects_bad_input(speeds: list[float], dt_s: float) -> None:
+    with pytest.raises(InputError):
+        profile_from_speeds(speeds, dt_s)

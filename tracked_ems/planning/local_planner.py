@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from tracked_ems.errors import InputError
 from tracked_ems.planning.curvature import PathGeometry
 from tracked_ems.planning.params import PlannerParams
-from tracked_ems.planning.resample import speed_at_times
+from tracked_ems.planning.resample import profile_from_speeds, speed_at_times
 from tracked_ems.planning.speed_planner import SpeedProfile, plan_speed, speed_limit_mps
 
 FloatArray = NDArray[np.float64]
@@ -156,6 +156,7 @@ def _time_behind_s(distance_m: float, v_now_mps: float, a_now_mps2: float) -> fl
     v_sum = v_back + v_now_mps
     return 2.0 * distance_m / v_sum if v_sum > 0.0 else 0.0
 
+
 def _standing_profile(s_m: float, v_mps: float, curvature_1pm: float) -> SpeedProfile:
     """At a stop (or the end of an open path): a one-point plan holding the current speed."""
     one = np.array([s_m])
@@ -188,3 +189,26 @@ def stitched_acceleration_mps2(previous: SpeedProfile, elapsed_s: float, dt_s: f
     t_lo, t_hi = max(elapsed_s - dt_s, 0.0), elapsed_s + dt_s
     v_lo, v_hi = speed_at_times(previous, [t_lo, t_hi])
     return float((v_hi - v_lo) / (t_hi - t_lo))
+
+
+def past_path_end(geometry: PathGeometry, s_now_m: float, min_segment_m: float) -> bool:
+    """The vehicle has overshot the stop at the end of the path (by more than a segment's tolerance):
+    normal at arrival, and no plan ahead exists (``LocalPlanner.plan_from`` refuses the position)."""
+    return bool(s_now_m > geometry.s_m[-1] + min_segment_m)
+
+
+def braking_profile(v_now_mps: float, d_max_mps2: float, dt_s: float) -> SpeedProfile:
+    """Past the path's end: brake to standstill at the deceleration limit, as a time-uniform profile
+    (sim.drive brakes the same way)."""
+    return profile_from_speeds(braking_speeds_mps(v_now_mps, d_max_mps2, dt_s), dt_s)
+
+
+def grade_at_rad(geometry: PathGeometry, grade_per_input_rad: ArrayLike, s_m: ArrayLike) -> FloatArray:
+    """Map grade at arc lengths ``s_m`` on the path, linear between the kept points; ``grade_per_input_rad``
+    has one value per input path point (a merged point keeps its first input's grade)."""
+    grade = np.asarray(grade_per_input_rad, dtype=np.float64)
+    if grade.shape != (geometry.n_input_points,):
+        raise InputError(f"grade: expected one value per input path point ({geometry.n_input_points}), "
+                         f"got shape {grade.shape}")
+    return np.asarray(np.interp(np.asarray(s_m, dtype=np.float64), geometry.s_m, grade[geometry.input_index]),
+                      dtype=np.float64)

@@ -76,3 +76,20 @@ def state_at_time(profile: SpeedProfile, t_s: float) -> tuple[float, float, floa
     i = int(np.clip(np.searchsorted(profile.t_s, t_s, side="right") - 1, 0, profile.t_s.size - 1))
     a = float(profile.a_mps2[i]) if i < profile.t_s.size - 1 else 0.0
     return s, v, a
+
+
+def profile_from_speeds(v_mps: ArrayLike, dt_s: float) -> SpeedProfile:
+    """A speed sequence v(0), v(dt), v(2 dt), ... as a profile: the inverse of ``speeds_at_times``.
+
+    Acceleration constant per step (the forward difference, 0 after the last), distance by the
+    trapezoid rule (exact for constant acceleration); no curvature; ends at a stop when the last
+    speed is 0. Speed-trace scenarios and braking past a path's end send their plans this way."""
+    v = np.asarray(v_mps, dtype=np.float64).reshape(-1)
+    if v.size == 0 or not np.all(np.isfinite(v)) or np.any(v < 0.0):
+        raise InputError("profile_from_speeds: speeds must be a non-empty sequence of finite values >= 0")
+    if not (np.isfinite(dt_s) and dt_s > 0.0):
+        raise InputError(f"profile_from_speeds: dt_s must be > 0, got {dt_s!r}")
+    t = dt_s * np.arange(v.size, dtype=np.float64)
+    a = np.append(np.diff(v) / dt_s, 0.0)
+    s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt_s)))
+    return SpeedProfile(s, v, a, t, np.zeros(v.size), v.copy(), 0, True, True, bool(v[-1] == 0.0), "")

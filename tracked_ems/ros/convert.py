@@ -43,12 +43,14 @@ from tracked_ems.ems.forecast import Road
 from tracked_ems.ems.strategy import Decision, Mode
 from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
+from tracked_ems.planning.resample import profile_from_speeds
 from tracked_ems.planning.speed_planner import SpeedProfile as CoreProfile
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
 FloatArray = NDArray[np.float64]
 
 STAMP_TOLERANCE_S = 1e-6  # stamps are ns integers; sums of float periods land within this
+MODE_VALUES = frozenset(mode.value for mode in Mode)  # what a message's mode field may hold
 
 
 # ------------------------------------------------------------------ helpers
@@ -84,18 +86,26 @@ def _floats(values: Any, where: str, *, non_negative: bool = False, allow_empty:
     if bad.any():
         raise InputError(f"{where}[{int(np.argmax(bad))}] is {arr[bad][0]} (must be finite)")
     if non_negative and np.any(arr < 0.0):
-        i = int(np.argmax(arr < 0.0))
-        raise InputError(f"{where}[{i}] is {arr[i]} (must be >= 0)")
+        first_negative = int(np.argmax(arr < 0.0))
+        raise InputError(f"{where}[{first_negative}] is {arr[first_negative]} (must be >= 0)")
     return arr
 
 
 def _finite(value: float, where: str, *, non_negative: bool = False) -> float:
-    x = float(value)
-    if not math.isfinite(x):
-        raise InputError(f"{where} is {x} (must be finite)")
-    if non_negative and x < 0.0:
-        raise InputError(f"{where} is {x} (must be >= 0)")
-    return x
+    number = float(value)
+    if not math.isfinite(number):
+        raise InputError(f"{where} is {number} (must be finite)")
+    if non_negative and number < 0.0:
+        raise InputError(f"{where} is {number} (must be >= 0)")
+    return number
+
+
+def _mode(value: Any, where: str) -> Mode:
+    """A wire mode number as the core's Mode (the MODE_* constants of the messages)."""
+    number = int(value)
+    if number not in MODE_VALUES:
+        raise InputError(f"{where} {number} is not a known MODE_*")
+    return Mode(number)
 
 
 def yaw_from_quaternion(z: float, w: float) -> float:
@@ -123,11 +133,11 @@ def path_msg(x_m: ArrayLike, y_m: ArrayLike, t_s: float, frame_id: str, depart_t
     msg = Path()
     msg.header.stamp = time_msg(t_s)
     msg.header.frame_id = frame_id
-    for xi, yi, hi in zip(x.tolist(), y.tolist(), heading.tolist()):
+    for x_i, y_i, heading_i in zip(x.tolist(), y.tolist(), heading.tolist()):
         pose = PoseStamped()
         pose.header.stamp, pose.header.frame_id = msg.header.stamp, frame_id
-        pose.pose.position.x, pose.pose.position.y = xi, yi
-        pose.pose.orientation.z, pose.pose.orientation.w = math.sin(0.5 * hi), math.cos(0.5 * hi)
+        pose.pose.position.x, pose.pose.position.y = x_i, y_i
+        pose.pose.orientation.z, pose.pose.orientation.w = math.sin(0.5 * heading_i), math.cos(0.5 * heading_i)
         msg.poses.append(pose)
     if depart_t_s is not None and msg.poses:
         msg.poses[0].header.stamp = time_msg(max(depart_t_s, t_s))
@@ -139,10 +149,10 @@ def path_from_msg(msg: Any) -> PathSample:
     poses = list(msg.poses)
     if len(poses) < 2:
         raise InputError(f"local path has {len(poses)} pose(s), needs at least 2")
-    x = _floats([p.pose.position.x for p in poses], "path.poses.x")
-    y = _floats([p.pose.position.y for p in poses], "path.poses.y")
-    t = stamp_to_s(msg.header.stamp)
-    return PathSample(t, str(msg.header.frame_id), x, y, max(t, stamp_to_s(poses[0].header.stamp)))
+    x = _floats([pose.pose.position.x for pose in poses], "path.poses.x")
+    y = _floats([pose.pose.position.y for pose in poses], "path.poses.y")
+    t_s = stamp_to_s(msg.header.stamp)
+    return PathSample(t_s, str(msg.header.frame_id), x, y, max(t_s, stamp_to_s(poses[0].header.stamp)))
 
 
 @dataclass(frozen=True)
@@ -168,36 +178,37 @@ ATTRIBUTE_FIELDS = ("s_m", "curvature_1pm", "v_max_mps", "grade_rad")
 
 def path_attributes_msg(attributes: PathAttributes, frame_id: str) -> PointCloud2:
     """The attributes as a PointCloud2: one point per pose, one little-endian FLOAT64 field each."""
-    columns = {k: np.asarray(v, dtype="<f8").reshape(-1) for k, v in attributes.columns().items()}
-    n = attributes.size or 0
-    if any(c.size != n for c in columns.values()):
+    columns = {name: np.asarray(values, dtype="<f8").reshape(-1) for name, values in attributes.columns().items()}
+    n_points = attributes.size or 0
+    if any(column.size != n_points for column in columns.values()):
         raise InputError(f"path attributes: columns of different lengths {[c.size for c in columns.values()]}")
     msg = PointCloud2()
     msg.header.stamp = time_msg(attributes.t_s)
     msg.header.frame_id = frame_id
-    msg.height, msg.width = 1, n
-    msg.fields = [PointField(name=k, offset=8 * i, datatype=PointField.FLOAT64, count=1) for i, k in enumerate(columns)]
-    msg.is_bigendian, msg.point_step, msg.row_step, msg.is_dense = False, 8 * len(columns), 8 * len(columns) * n, True
+    msg.height, msg.width = 1, n_points
+    msg.fields = [PointField(name=name, offset=8 * index, datatype=PointField.FLOAT64, count=1)
+                  for index, name in enumerate(columns)]
+    point_bytes = 8 * len(columns)
+    msg.is_bigendian, msg.point_step, msg.row_step, msg.is_dense = False, point_bytes, point_bytes * n_points, True
     msg.data = np.column_stack(list(columns.values())).astype("<f8").tobytes() if columns else b""
     return msg
 
 
 def path_attributes_from_msg(msg: Any) -> PathAttributes:
     """The known FLOAT64 fields (others are ignored); finite, speed limits >= 0, s increasing."""
-    fields = list(msg.fields)
-    step, n = int(msg.point_step), int(msg.width) * int(msg.height)
+    step, n_points = int(msg.point_step), int(msg.width) * int(msg.height)
     if bool(msg.is_bigendian):
         raise InputError("path attributes: big-endian data")
     data = msg.data if isinstance(msg.data, bytes) else np.asarray(msg.data, dtype=np.uint8).tobytes()
-    if len(data) != step * n:
-        raise InputError(f"path attributes: {len(data)} data bytes for {n} points of {step} bytes")
-    raw = np.frombuffer(data, dtype=np.uint8).reshape(n, step) if step else np.zeros((n, 0), np.uint8)
+    if len(data) != step * n_points:
+        raise InputError(f"path attributes: {len(data)} data bytes for {n_points} points of {step} bytes")
+    raw = np.frombuffer(data, dtype=np.uint8).reshape(n_points, step) if step else np.zeros((n_points, 0), np.uint8)
     values: dict[str, FloatArray] = {}
-    for f in fields:
-        name, offset = str(f.name), int(f.offset)
+    for field in msg.fields:
+        name, offset = str(field.name), int(field.offset)
         if name not in ATTRIBUTE_FIELDS:
             continue
-        if int(f.datatype) != PointField.FLOAT64 or int(f.count) != 1 or offset < 0 or offset + 8 > step:
+        if int(field.datatype) != PointField.FLOAT64 or int(field.count) != 1 or offset < 0 or offset + 8 > step:
             raise InputError(f"path attributes: field {name} must be one FLOAT64 inside point_step")
         column = np.ascontiguousarray(raw[:, offset:offset + 8]).view("<f8").reshape(-1).astype(np.float64)
         values[name] = _floats(column, f"path attributes {name}", non_negative=name == "v_max_mps")
@@ -324,12 +335,12 @@ class ProfileSample:
 
 
 def speed_profile_msg(profile: CoreProfile, t_s: float, frame_id: str, s_offset_m: float, solve_time_s: float,
-                      grade_rad: ArrayLike | None = None) -> SpeedProfile:
-    """A core profile at its stations (dt_s = 0). A plan that ends at a stop ends standing: when the
-    planner could not brake in time (last speed > 0), a last point at v = 0 is added at the same
-    place and time, so a reader holding the last speed stops there (as sim.drive reads a plan);
-    a one-point (standing) profile is sent as two points."""
-    s, v, a, t, kappa = (np.asarray(x, dtype=np.float64) for x in
+                      grade_rad: ArrayLike | None = None, dt_s: float = 0.0) -> SpeedProfile:
+    """A core profile at its stations (dt_s = 0; a time-uniform one gives its step). A plan that ends
+    at a stop ends standing: when the planner could not brake in time (last speed > 0), a last point
+    at v = 0 is added at the same place and time, so a reader holding the last speed stops there (as
+    sim.drive reads a plan); a one-point (standing) profile is sent as two points."""
+    s, v, a, t, kappa = (np.asarray(column, dtype=np.float64) for column in
                          (profile.s_m, profile.v_mps, profile.a_mps2, profile.t_s, profile.curvature_1pm))
     grade = None if grade_rad is None else np.asarray(grade_rad, dtype=np.float64)
     if s.size == 1 or (profile.ends_at_stop and v[-1] > 0.0):
@@ -339,7 +350,7 @@ def speed_profile_msg(profile: CoreProfile, t_s: float, frame_id: str, s_offset_
     msg = SpeedProfile()
     msg.header.stamp = time_msg(t_s)
     msg.header.frame_id = frame_id
-    msg.dt_s = 0.0
+    msg.dt_s = float(dt_s)
     msg.s_m = float_array(s - s[0])
     msg.v_mps, msg.a_mps2, msg.t_s = float_array(v), float_array(a), float_array(t)
     msg.curvature_1pm = float_array(kappa)
@@ -352,21 +363,15 @@ def speed_profile_msg(profile: CoreProfile, t_s: float, frame_id: str, s_offset_
 
 def uniform_speed_profile_msg(v_mps: ArrayLike, dt_s: float, t_s: float, frame_id: str) -> SpeedProfile:
     """A speed sequence v(t0), v(t0 + dt), ... as a time-uniform profile (speed-trace scenarios)."""
-    v = _floats(v_mps, "speed profile v_mps", non_negative=True, allow_empty=False)
-    t = dt_s * np.arange(v.size, dtype=np.float64)
-    a = np.append(np.diff(v) / dt_s, 0.0)
-    s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt_s)))
-    profile = CoreProfile(s, v, a, t, np.zeros(v.size), v.copy(), 0, True, True, bool(v[-1] == 0.0), "")
-    msg = speed_profile_msg(profile, t_s, frame_id, 0.0, 0.0)
-    msg.dt_s = float(dt_s)
-    return msg
+    speeds = _floats(v_mps, "speed profile v_mps", non_negative=True, allow_empty=False)
+    return speed_profile_msg(profile_from_speeds(speeds, dt_s), t_s, frame_id, 0.0, 0.0, dt_s=dt_s)
 
 
 def speed_profile_from_msg(msg: Any) -> ProfileSample:
     """The profile as a core SpeedProfile (ends_at_stop when its last speed is 0)."""
     names = ("s_m", "v_mps", "a_mps2", "t_s", "curvature_1pm")
-    arrays = {n: _floats(getattr(msg, n), f"speed_profile.{n}", allow_empty=False) for n in names}
-    sizes = {n: a.size for n, a in arrays.items()}
+    arrays = {name: _floats(getattr(msg, name), f"speed_profile.{name}", allow_empty=False) for name in names}
+    sizes = {name: column.size for name, column in arrays.items()}
     if len(set(sizes.values())) != 1 or sizes["t_s"] < 2:
         raise InputError(f"speed_profile: arrays need one common length >= 2, got {sizes}")
     s, v, a, t = arrays["s_m"], arrays["v_mps"], arrays["a_mps2"], arrays["t_s"]
@@ -440,12 +445,10 @@ def setpoint_msg(decision: Decision, t_s: float, genset_power_w: float) -> Gense
 
 
 def setpoint_from_msg(msg: Any) -> SetpointSample:
-    mode = int(msg.mode)
-    if mode not in {m.value for m in Mode}:
-        raise InputError(f"genset_setpoint.mode {mode} is not a known MODE_*")
+    mode = _mode(msg.mode, "genset_setpoint.mode")
     setpoint = CoreSetpoint(_finite(msg.engine_speed_rpm, "genset_setpoint.engine_speed_rpm", non_negative=True),
                             _finite(msg.generator_torque_nm, "genset_setpoint.generator_torque_nm"))
-    return SetpointSample(stamp_to_s(msg.header.stamp), setpoint, Mode(mode), float(msg.genset_power_w))
+    return SetpointSample(stamp_to_s(msg.header.stamp), setpoint, mode, float(msg.genset_power_w))
 
 
 def decision_msg(decision: Decision, t_s: float, soc_now: float, p_req_forecast_w: ArrayLike, predictor: str,
@@ -473,14 +476,12 @@ def decision_msg(decision: Decision, t_s: float, soc_now: float, p_req_forecast_
 
 def decision_from_msg(msg: Any) -> Decision:
     """The decision as the core type (for replay and reports)."""
-    mode = int(msg.mode)
-    if mode not in {m.value for m in Mode}:
-        raise InputError(f"ems_decision.mode {mode} is not a known MODE_*")
+    mode = _mode(msg.mode, "ems_decision.mode")
     speeds = np.asarray(msg.engine_speed_plan_rpm, dtype=np.float64)
     torques = np.asarray(msg.generator_torque_plan_nm, dtype=np.float64)
     powers = np.asarray(msg.genset_power_plan_w, dtype=np.float64)
     first = CoreSetpoint(float(speeds[0]), float(torques[0])) if speeds.size and torques.size else CoreSetpoint(0, 0)
-    return Decision(first, Mode(mode), float(powers[0]) if powers.size else math.nan, float(msg.solve_time_s),
+    return Decision(first, mode, float(powers[0]) if powers.size else math.nan, float(msg.solve_time_s),
                     str(msg.mode_reason), float(msg.cost_fuel_g), float(msg.cost_soc),
                     np.asarray(msg.soc_plan, dtype=np.float64), speeds, torques, powers)
 
@@ -492,5 +493,5 @@ def diagnostic_status(name: str, hardware_id: str, level: bytes, message: str,
     status = DiagnosticStatus()
     status.level = level
     status.name, status.hardware_id, status.message = name, hardware_id, message
-    status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    status.values = [KeyValue(key=key, value=str(value)) for key, value in values.items()]
     return status

@@ -15,7 +15,6 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import PointCloud2
@@ -24,8 +23,10 @@ from tracked_ems.errors import InputError
 from tracked_ems.planning.curvature import PathGeometry, arc_length_on_path_m, local_path_geometry
 from tracked_ems.planning.local_planner import (
     LocalPlanner,
-    braking_speeds_mps,
+    braking_profile,
     delayed,
+    grade_at_rad,
+    past_path_end,
     stitched_acceleration_mps2,
 )
 from tracked_ems.planning.params import PlannerParams, load_planner_params
@@ -66,31 +67,26 @@ class SpeedPlannerNode(GraphNode):
 
     def _attributes(self) -> convert.PathAttributes | None:
         """The path's attributes if they belong to it (same stamp, one per pose)."""
-        a, path = self.attributes, self.path
-        if a is None or path is None or abs(a.t_s - path.t_s) > convert.STAMP_TOLERANCE_S:
+        attributes, path = self.attributes, self.path
+        if attributes is None or path is None or abs(attributes.t_s - path.t_s) > convert.STAMP_TOLERANCE_S:
             return None
-        if a.size != path.x_m.size:
-            self.warn("attributes", f"{a.size} path attributes for {path.x_m.size} poses: ignored")
+        if attributes.size != path.x_m.size:
+            self.warn("attributes", f"{attributes.size} path attributes for {path.x_m.size} poses: ignored")
             return None
-        return a
+        return attributes
 
     def _planner(self) -> tuple[PathGeometry, LocalPlanner]:
         """Geometry and planner of the current path (built once per path and attributes)."""
         if self.planner is None or self.geometry is None:
             assert self.path is not None
-            a, p = self._attributes(), self.params
-            s_m, kappa = (None, None) if a is None else (a.s_m, a.curvature_1pm)
-            self.geometry = local_path_geometry(self.path.x_m, self.path.y_m, p.path_noise_m, p.min_segment_m, s_m,
-                                                kappa)
-            v_max = None if a is None or a.v_max_mps is None else self.geometry.per_point(a.v_max_mps, "v_max_mps")
-            self.planner = LocalPlanner(self.geometry, p, v_max_mps=v_max)
+            attributes, params = self._attributes(), self.params
+            s_m, kappa = (None, None) if attributes is None else (attributes.s_m, attributes.curvature_1pm)
+            self.geometry = local_path_geometry(self.path.x_m, self.path.y_m, params.path_noise_m,
+                                                params.min_segment_m, s_m, kappa)
+            v_max = None if attributes is None or attributes.v_max_mps is None else self.geometry.per_point(
+                attributes.v_max_mps, "v_max_mps")
+            self.planner = LocalPlanner(self.geometry, params, v_max_mps=v_max)
         return self.geometry, self.planner
-
-    def _grade_at(self, profile: SpeedProfile) -> np.ndarray | None:
-        a, g = self._attributes(), self.geometry
-        if a is None or a.grade_rad is None or g is None:
-            return None
-        return np.interp(profile.s_m, g.s_m, a.grade_rad[g.input_index])
 
     def on_odom(self, msg: Odometry) -> None:
         odom = convert.odom_from_msg(msg)
@@ -109,19 +105,19 @@ class SpeedPlannerNode(GraphNode):
         if self.path.frame_id != msg.header.frame_id:
             self.warn("frames", f"odometry frame {msg.header.frame_id!r} != path frame {self.path.frame_id!r}")
         started = time.perf_counter()
-        g, planner = self._planner()
-        s_now = arc_length_on_path_m(odom.x_m, odom.y_m, g.x_m, g.y_m, g.s_m, self.s_near)
-        p = self.params
-        if s_now > g.s_m[-1] + p.min_segment_m:  # past the stop at the end: brake to it (as sim.drive)
-            out = convert.uniform_speed_profile_msg(braking_speeds_mps(odom.v_mps, p.d_max_mps2, p.dt_s), p.dt_s,
-                                                    odom.t_s, self.path.frame_id)
-            self.previous, self.s_near = (odom.t_s, convert.speed_profile_from_msg(out).profile, out), s_now
+        geometry, planner = self._planner()
+        s_now = arc_length_on_path_m(odom.x_m, odom.y_m, geometry.x_m, geometry.y_m, geometry.s_m, self.s_near)
+        params = self.params
+        if past_path_end(geometry, s_now, params.min_segment_m):
+            profile = braking_profile(odom.v_mps, params.d_max_mps2, params.dt_s)
+            out = convert.speed_profile_msg(profile, odom.t_s, self.path.frame_id, 0.0, 0.0, dt_s=params.dt_s)
+            self.previous, self.s_near = (odom.t_s, profile, out), s_now
             self.publish(self.pub, out)
-            self.count("past_end_braking")  # it overshot the stop a little: normal at arrival
+            self.count("past_end_braking")
             return
         a_now = 0.0
         if self.previous is not None and odom.v_mps > 0.0:
-            a_now = stitched_acceleration_mps2(self.previous[1], odom.t_s - self.previous[0], p.dt_s)
+            a_now = stitched_acceleration_mps2(self.previous[1], odom.t_s - self.previous[0], params.dt_s)
         try:
             profile = planner.plan_from(s_now, odom.v_mps, a_now)
         except InputError as exc:
@@ -129,8 +125,11 @@ class SpeedPlannerNode(GraphNode):
             profile = planner.plan_from(s_now, odom.v_mps, 0.0)
         if self.path.depart_t_s > odom.t_s + convert.STAMP_TOLERANCE_S:
             profile = delayed(profile, self.path.depart_t_s - odom.t_s)
-        out = convert.speed_profile_msg(profile, odom.t_s, self.path.frame_id, s_now - g.s_m[0],
-                                        time.perf_counter() - started, self._grade_at(profile))
+        attributes = self._attributes()
+        grade = None if attributes is None or attributes.grade_rad is None else grade_at_rad(
+            geometry, attributes.grade_rad, profile.s_m)
+        out = convert.speed_profile_msg(profile, odom.t_s, self.path.frame_id, s_now - geometry.s_m[0],
+                                        time.perf_counter() - started, grade)
         self.previous, self.s_near = (odom.t_s, profile, out), s_now
         self.publish(self.pub, out)
         self.count("plans")
