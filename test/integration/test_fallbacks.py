@@ -77,9 +77,8 @@ def test_stale_odometry_holds_then_ramps_to_safe_idle(start_proc) -> None:  # ty
         cmd[cmd.index("use_sim_time:=true")] = "use_sim_time:=false"
         start_proc(cmd, name="ems")
         node = listener.node
-        topics = (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_FORECAST)
-        pubs = {t: node.create_publisher(message_class_of(t), t, topics.QOS_STATE if t != topics.TOPIC_FORECAST
-                                         else topics.QOS_COMMAND) for t in topics}
+        fed = (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_FORECAST)
+        pubs = {t: node.create_publisher(message_class_of(t), t, topics.qos_of(t)) for t in fed}
         listener.wait(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, "the EMS subscribed")
         clock = Clock()
         got = listener.msgs[topics.TOPIC_SETPOINT]

@@ -129,6 +129,11 @@ class GraphNode(Node):
 
         return wrapper
 
+    def publisher(self, topic: str) -> Publisher:
+        """A publisher of one of the graph's topics, with its message type and QoS from ros/topics.py."""
+        msgtype, qos = topics.GRAPH[topic]
+        return self.create_publisher(topics.message_class(msgtype), topic, qos)
+
     def subscribe(self, cls: Any, topic: str, handler: Callable[..., None], qos: QoSProfile) -> Any:
         """A subscription whose callback never raises (see ``guarded``)."""
         return self.create_subscription(cls, topic, self.guarded(handler, topic), qos)

@@ -470,6 +470,22 @@ class TraceDriver:
         return self.n_steps + 1
 
 
+def driver_for(
+    scenario: Scenario,
+    dt_s: float = 1.0,
+    horizon_steps: int = 5,
+    seed: int = 0,
+    laps: int = 1,
+    planner_params: PlannerParams | None = None,
+    driver_params: DriverParams | None = None,
+    vehicle: VehicleParams | None = None,
+) -> PathDriver | TraceDriver:
+    """The driver of ``scenario``: a path is replanned locally, a speed trace followed."""
+    if isinstance(scenario, PathScenario):
+        return PathDriver(scenario, planner_params, driver_params, seed, laps, dt_s, horizon_steps, vehicle)
+    return TraceDriver(scenario, planner_params, driver_params, seed, dt_s, horizon_steps, vehicle)
+
+
 def drive_scenario(
     scenario: Scenario,
     dt_s: float = 1.0,
@@ -481,11 +497,7 @@ def drive_scenario(
     vehicle: VehicleParams | None = None,
 ) -> Drive:
     """Drive ``scenario`` to its end (``laps`` laps of a closed path, the end of an open path or trace)."""
-    driver: PathDriver | TraceDriver
-    if isinstance(scenario, PathScenario):
-        driver = PathDriver(scenario, planner_params, driver_params, seed, laps, dt_s, horizon_steps, vehicle)
-    else:
-        driver = TraceDriver(scenario, planner_params, driver_params, seed, dt_s, horizon_steps, vehicle)
+    driver = driver_for(scenario, dt_s, horizon_steps, seed, laps, planner_params, driver_params, vehicle)
     state = driver.initial_state()
     t0 = state.t_s
     states: list[DriveState] = [state]
