@@ -52,7 +52,8 @@ def test_publish_due_follows_the_rate_from_step_zero() -> None:
 
 
 def test_step_wait_schedules_records_and_clears() -> None:
-    wait = StepWait(TIMING)
+    wait = StepWait(TIMING, started_s=49.0)
+    assert wait.stepping_s(49.5) == 0.5
     wait.sent(50.0, first=True)
     assert wait.next_action(50.1, first_step=True, waiting_for_profile=False) == (Action.WAIT, 50.5)
     assert wait.next_action(70.0, first_step=True, waiting_for_profile=False)[0] is Action.RESEND  # 60 s startup
@@ -60,6 +61,7 @@ def test_step_wait_schedules_records_and_clears() -> None:
     wait.setpoint_arrived(50.25)
     wait.advanced(50.3, sim_elapsed_s=1.0, ended=False)  # step 0 -> 1: step 1 is due at once
     assert wait.response_s == [pytest.approx(0.25)] and wait.anchor_s == 50.3
+    assert wait.stepping_s(51.3) == pytest.approx(1.0)
     assert wait.next_action(50.31, first_step=False, waiting_for_profile=False) == (Action.PUBLISH, 50.31)
     wait.sent(50.31, first=True)
     assert wait.publish_at_s is None and wait.setpoint_at_s is None

@@ -28,7 +28,7 @@ from __future__ import annotations
 import array
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -46,6 +46,9 @@ from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
 from tracked_ems.planning.resample import profile_from_speeds
 from tracked_ems.planning.speed_planner import SpeedProfile as CoreProfile
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
+
+if TYPE_CHECKING:  # only the type: importing sim costs every node ~2 s of start-up (scipy.signal)
+    from tracked_ems.sim.lockstep import Reported
 
 FloatArray = NDArray[np.float64]
 
@@ -317,6 +320,18 @@ def genset_state_from_msg(msg: Any) -> GensetSample:
         _finite(msg.fuel_rate_gps, "genset_state.fuel_rate_gps", non_negative=True),
         _finite(msg.genset_power_w, "genset_state.genset_power_w"),
     )
+
+
+# ------------------------------------------------------------------ the simulated vehicle's state
+def reported_msgs(state: Reported, frame_id: str, child_frame_id: str) -> tuple[Odometry, BatteryState, GensetState]:
+    """What the plant simulator reports at a step boundary as /vehicle/odom, /vehicle/battery and
+    /vehicle/genset_state messages."""
+    odom = odom_msg(state.t_s, state.x_m, state.y_m, state.yaw_rad, state.v_mps, state.yaw_rate_radps, frame_id,
+                    child_frame_id)
+    battery = battery_msg(state.t_s, state.soc, state.voltage_v, state.p_batt_w, state.capacity_ah)
+    genset = genset_state_msg(GensetSample(state.t_s, state.engine_speed_rpm, state.engine_torque_nm,
+                                           state.generator_torque_nm, state.fuel_rate_gps, state.p_gen_w))
+    return odom, battery, genset
 
 
 # ------------------------------------------------------------------ speed profile

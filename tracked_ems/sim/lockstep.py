@@ -97,8 +97,9 @@ class StepWait:
     """The wall-time bookkeeping of the lockstep: when a step's inputs went out, when its setpoint
     came back, when the next step may go out. All times are wall times the caller passes in."""
 
-    def __init__(self, timing: LockstepTiming) -> None:
+    def __init__(self, timing: LockstepTiming, started_s: float) -> None:
         self.timing = timing
+        self.started_s = started_s  # the simulator's start
         self.sent_at_s = self.last_send_s = 0.0  # the step's inputs first sent, last re-sent
         self.setpoint_at_s: float | None = None  # the step's setpoint arrived
         self.publish_at_s: float | None = None  # the next step is computed and goes out then
@@ -120,6 +121,10 @@ class StepWait:
             return (Action.WAIT, self.publish_at_s) if now_s < self.publish_at_s else (Action.PUBLISH, now_s)
         return next_action(now_s, self.sent_at_s, self.last_send_s, self.setpoint_at_s, waiting_for_profile,
                            self.timing.limits(first_step))
+
+    def stepping_s(self, now_s: float) -> float:
+        """Wall time spent stepping: since step 0's advance (since the start if none)."""
+        return now_s - (self.anchor_s if self.anchor_s is not None else self.started_s)
 
     def advanced(self, now_s: float, sim_elapsed_s: float, ended: bool) -> None:
         """The plant stepped at ``now_s`` to ``sim_elapsed_s``; unless the run ``ended``, schedule the next."""
@@ -165,6 +170,7 @@ class Reported:
     soc: float
     voltage_v: float
     p_batt_w: float
+    capacity_ah: float
     engine_speed_rpm: float
     engine_torque_nm: float
     generator_torque_nm: float
@@ -217,9 +223,11 @@ class LockstepVehicle:
         yaw_rate, p_batt, engine_torque, generator_torque, fuel_rate, p_gen = (0.0,) * 6 if record is None else (
             record.yaw_rate_radps, record.p_batt_w, record.engine_torque_nm, record.generator_torque_nm,
             record.fuel_rate_gps, record.p_gen_w)
-        voltage_v = float(self.powertrain.battery.terminal_voltage_v(soc, p_batt))
+        battery = self.powertrain.battery
+        voltage_v = float(battery.terminal_voltage_v(soc, p_batt))
         return Reported(self.t_s, x_m, y_m, yaw_rad, drive.v_mps, yaw_rate, soc, voltage_v, p_batt,
-                        self.state.engine_speed_rpm, engine_torque, generator_torque, fuel_rate, p_gen)
+                        battery.params.capacity_ah, self.state.engine_speed_rpm, engine_torque, generator_torque,
+                        fuel_rate, p_gen)
 
     def trace_plan_mps(self) -> FloatArray | None:
         """A speed-trace scenario's plan as the vehicle side publishes it: the speed now, then the next

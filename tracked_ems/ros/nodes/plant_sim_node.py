@@ -48,10 +48,9 @@ class PlantSimNode(GraphNode):
         self.vehicle = LockstepVehicle(scenario, load_powertrain(), params.dt_s, horizon, params.seed, params.laps,
                                        params.follow_planner)
         self.wait = StepWait(LockstepTiming(params.dt_s, params.rate, params.startup_wait_s, params.step_timeout_s,
-                                            params.republish_s, params.profile_wait_s))
+                                            params.republish_s, params.profile_wait_s), time.monotonic())
         self.setpoint_in: convert.SetpointSample | None = None  # this step's setpoint
         self.profile_in: convert.ProfileSample | None = None  # this step's speed profile
-        self.started_wall = time.monotonic()
         self.clock_pub = self.publisher(topics.TOPIC_CLOCK)
         self.odom_pub = self.publisher(topics.TOPIC_ODOM)
         self.battery_pub = self.publisher(topics.TOPIC_BATTERY)
@@ -80,14 +79,10 @@ class PlantSimNode(GraphNode):
         plan = self.vehicle.trace_plan_mps()
         if plan is not None and self.profile_pub is not None:
             self.publish(self.profile_pub, convert.uniform_speed_profile_msg(plan, params.dt_s, state.t_s, frame))
-        self.publish(self.odom_pub, convert.odom_msg(state.t_s, state.x_m, state.y_m, state.yaw_rad, state.v_mps,
-                                                     state.yaw_rate_radps, frame, "base_link"))
-        capacity_ah = self.vehicle.powertrain.battery.params.capacity_ah
-        self.publish(self.battery_pub, convert.battery_msg(state.t_s, state.soc, state.voltage_v, state.p_batt_w,
-                                                           capacity_ah))
-        genset = convert.GensetSample(state.t_s, state.engine_speed_rpm, state.engine_torque_nm,
-                                      state.generator_torque_nm, state.fuel_rate_gps, state.p_gen_w)
-        self.publish(self.genset_pub, convert.genset_state_msg(genset))
+        odom, battery, genset = convert.reported_msgs(state, frame, "base_link")
+        self.publish(self.odom_pub, odom)
+        self.publish(self.battery_pub, battery)
+        self.publish(self.genset_pub, genset)
         self.poll()
 
     def _send_path(self) -> None:
@@ -154,11 +149,11 @@ class PlantSimNode(GraphNode):
         self.advance(now)
 
     def advance(self, now: float) -> None:
-        vehicle, setpoint, profile = self.vehicle, self.setpoint_in, self.profile_in
-        if not (vehicle.follows_planner and profile is not None):
+        vehicle, setpoint, profile = self.vehicle, self.setpoint_in, self.profile_in  # a profile: when following
+        if profile is None:
             self.count("own_plan_steps")
         vehicle.step(None if setpoint is None else (setpoint.setpoint, setpoint.mode),
-                     (profile.profile, profile.t_s) if vehicle.follows_planner and profile is not None else None)
+                     None if profile is None else (profile.profile, profile.t_s))
         ended = vehicle.ended(self.params.duration_s, TOL)
         self.wait.advanced(now, vehicle.elapsed_s, ended)
         if len(vehicle.records) % PROGRESS_STEPS == 0:
@@ -177,10 +172,9 @@ class PlantSimNode(GraphNode):
             return
         params, now = self.params, time.monotonic()
         charge_value = charge_value_of_config(self.vehicle.powertrain)
-        result = self.vehicle.result("mpc_graph", now - self.started_wall, charge_value)
-        stepping_from = self.wait.anchor_s if self.wait.anchor_s is not None else self.started_wall
+        result = self.vehicle.result("mpc_graph", now - self.wait.started_s, charge_value)
         counters = {key: n for key, n in self.counters.items() if not key.startswith("warnings.")}
-        summary = run_summary(result, self.wait.response_s, params.dt_s, params.rate, now - stepping_from,
+        summary = run_summary(result, self.wait.response_s, params.dt_s, params.rate, self.wait.stepping_s(now),
                               {"seed": params.seed, **counters})
         self.log.info("summary " + json.dumps({key: summary[key] for key in SUMMARY_LOG_KEYS}))
         if params.output_dir:
