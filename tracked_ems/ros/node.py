@@ -1,6 +1,13 @@
 """The node base every node uses: parameters from dataclasses with validation on set,
 throttled warnings, /diagnostics, guarded callbacks and publishing, and a main loop that stops
-cleanly on SIGINT/SIGTERM."""
+cleanly on SIGINT/SIGTERM.
+
+A node's life under ``run_node``: built by its factory (an InputError or a bad parameter: exit 2,
+one line on stderr); ``spin`` until a signal or until the node sets ``finished`` (the default
+spins the executor; a node whose loop is its own, like a bag player, overrides it and polls
+``stop``); ``close`` for the work at shutdown (flush and close a bag); destroyed; exit with
+``exit_code``. An InputError escaping ``spin`` (a bag damaged past its summary) ends the node
+with exit 2 and the message in the log."""
 
 from __future__ import annotations
 
@@ -18,7 +25,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
@@ -34,9 +41,9 @@ from tracked_ems.ros.parameters import DataclassParameters, ParamSpec
 
 T = TypeVar("T")
 
-
 WARN_THROTTLE_S = 5.0
 STEADY = ClockType.STEADY_TIME
+SPIN_TIMEOUT_S = 0.1  # the main loop sees a signal or ``finished`` within this
 
 
 class GraphNode(Node):
@@ -47,13 +54,13 @@ class GraphNode(Node):
         self.log = self.get_logger()  # type: ignore[no-untyped-call]
         self.stopping = False
         self.finished = False  # set by a node that ends on its own (the plant simulator)
-        self.exit_code = 0
+        self.exit_code = 0  # what run_node returns (a node sets it, e.g. 130 after a signal)
         self.groups: list[DataclassParameters[Any]] = []
         self.counters: dict[str, int] = {}
         self._last_warned: dict[str, float] = {}
         self.status_level = DiagnosticStatus.OK
         self.status_message = "starting"
-        self._diag_pub = self.create_publisher(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, topics.QOS_DIAGNOSTICS)
+        self._diag_pub = self.publisher(topics.TOPIC_DIAGNOSTICS)
         self._diag_timer = self.wall_timer(diagnostics_period_s, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._parameters_set)
@@ -67,7 +74,7 @@ class GraphNode(Node):
 
     def _validate_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
         for group in self.groups:
-            changed = {p.name: p.value for p in params if group.owns(p.name)}
+            changed = {param.name: param.value for param in params if group.owns(param.name)}
             if changed:
                 try:
                     group.build(changed)
@@ -77,9 +84,9 @@ class GraphNode(Node):
         return SetParametersResult(successful=True)
 
     def _parameters_set(self, params: Sequence[Parameter]) -> None:
-        names = {p.name for p in params}
+        names = {param.name for param in params}
         for group in self.groups:
-            if any(group.owns(n) for n in names):
+            if any(group.owns(name) for name in names):
                 group.value = group.build({})
                 self.apply_parameters(group)
 
@@ -109,8 +116,8 @@ class GraphNode(Node):
     def bad_input(self, topic: str, exc: Exception) -> None:
         self.warn(f"input {topic}", f"ignoring bad message on {topic}: {exc}")
 
-    def count(self, key: str, n: int = 1) -> None:
-        self.counters[key] = self.counters.get(key, 0) + n
+    def count(self, key: str, increment: int = 1) -> None:
+        self.counters[key] = self.counters.get(key, 0) + increment
 
     def guarded(self, callback: Callable[..., None], topic: str) -> Callable[..., None]:
         """``callback`` that never raises: bad input (InputError) is warned about; anything else is a bug,
@@ -158,15 +165,22 @@ class GraphNode(Node):
     def set_status(self, level: bytes, message: str) -> None:
         self.status_level, self.status_message = level, message
 
+    # ---------------------------------------------------------------- life under run_node
+    def spin(self, executor: Executor, stop: Sequence[int]) -> None:
+        """The main loop: callbacks until a signal arrives in ``stop`` or the node is ``finished``. A node
+        whose work is a loop of its own overrides this, returns when done and polls ``stop`` often; one
+        with work after a signal (drain the queue) calls this first, then does it."""
+        while not stop and not self.finished:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+
     def close(self) -> None:
-        """Release resources before the node is destroyed (a node overrides this)."""
+        """Release resources before the node is destroyed, also after an error (a node overrides this)."""
 
 
 def undeclared_overrides(node: Node) -> list[str]:
     """Parameter overrides given to ``node`` that it does not declare: ROS drops them silently,
     so a typo would change nothing unseen. (rclpy keeps the overrides in a private field.)"""
     return sorted(name for name in getattr(node, "_parameter_overrides", {}) if not node.has_parameter(name))
-
 
 
 def init_ros(args: list[str] | None = None) -> list[int]:
@@ -184,7 +198,8 @@ def init_ros(args: list[str] | None = None) -> list[int]:
 
 
 def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
-    """Create the node, spin until SIGINT/SIGTERM or the node finishes, shut down cleanly."""
+    """Create the node, ``spin`` it until SIGINT/SIGTERM or it finishes, ``close`` it, shut down cleanly;
+    return its ``exit_code`` (see the module docstring)."""
     stop = init_ros(args)
     try:
         node = factory()
@@ -198,8 +213,10 @@ def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) ->
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while not stop and not node.finished:
-            executor.spin_once(timeout_sec=0.1)
+        node.spin(executor, stop)
+    except InputError as exc:
+        node.log.error(str(exc))
+        node.exit_code = 2
     finally:
         node.stopping = True
         if stop:

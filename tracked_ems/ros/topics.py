@@ -23,16 +23,19 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
-def _qos(depth: int, durability: DurabilityPolicy) -> QoSProfile:
+def qos_profile(depth: int, *, transient_local: bool = False, reliable: bool = True) -> QoSProfile:
+    """A keep-last QoS: the graph's profiles below, and the bag tools' (a bag's offered QoS)."""
     return QoSProfile(  # type: ignore[no-untyped-call]
-        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE)
 
 
-QOS_STATE = _qos(10, DurabilityPolicy.VOLATILE)
-QOS_LATCHED = _qos(1, DurabilityPolicy.TRANSIENT_LOCAL)
-QOS_COMMAND = _qos(10, DurabilityPolicy.VOLATILE)
-QOS_CLOCK = _qos(1, DurabilityPolicy.VOLATILE)
-QOS_DIAGNOSTICS = _qos(10, DurabilityPolicy.VOLATILE)
+QOS_STATE = qos_profile(10)
+QOS_LATCHED = qos_profile(1, transient_local=True)
+QOS_COMMAND = qos_profile(10)
+QOS_CLOCK = qos_profile(1)
+QOS_DIAGNOSTICS = qos_profile(10)
 
 TOPIC_PATH = "/planning/local_path"
 TOPIC_SPEED_LIMITS = "/planning/local_path_speed_limits"

@@ -47,7 +47,7 @@ class SpeedPlannerNode(GraphNode):
         self.planner: LocalPlanner | None = None
         self.previous: tuple[float, SpeedProfile, SpeedProfileMsg] | None = None  # (stamp, plan, message)
         self.s_near: float | None = None
-        self.pub = self.create_publisher(SpeedProfileMsg, topics.TOPIC_PROFILE, topics.QOS_COMMAND)
+        self.pub = self.publisher(topics.TOPIC_PROFILE)
         # created in this order so a path sent before an odometry sample is taken before it
         self.subscribe(PointCloud2, topics.TOPIC_SPEED_LIMITS, self.on_attributes, topics.QOS_LATCHED)
         self.subscribe(Path, topics.TOPIC_PATH, self.on_path, topics.QOS_LATCHED)

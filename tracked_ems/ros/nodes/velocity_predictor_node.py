@@ -45,7 +45,7 @@ class VelocityPredictorNode(GraphNode):
         self.last: tuple[float, VelocityForecast] | None = None
         self.profile_seen = False
         self.predict_time_s = 0.0
-        self.pub = self.create_publisher(VelocityForecast, topics.TOPIC_FORECAST, topics.QOS_COMMAND)
+        self.pub = self.publisher(topics.TOPIC_FORECAST)
         self.subscribe(Odometry, topics.TOPIC_ODOM, self.on_odom, topics.QOS_STATE)
         self.subscribe(SpeedProfile, topics.TOPIC_PROFILE, self.on_profile, topics.QOS_COMMAND)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
@@ -69,13 +69,13 @@ class VelocityPredictorNode(GraphNode):
 
     def on_odom(self, msg: Odometry) -> None:
         odom = convert.odom_from_msg(msg)
-        tol = convert.STAMP_TOLERANCE_S
+        tolerance_s = convert.STAMP_TOLERANCE_S
         if self.history:
             last_t = self.history[-1][0]
-            if odom.t_s < last_t - tol:
+            if odom.t_s < last_t - tolerance_s:
                 raise InputError(f"odometry stamp {odom.t_s:.3f} s is before the last sample's {last_t:.3f} s")
-            if odom.t_s < last_t + self.params.dt_s - tol:
-                if self.last is not None and abs(self.last[0] - odom.t_s) <= tol:
+            if odom.t_s < last_t + self.params.dt_s - tolerance_s:
+                if self.last is not None and abs(self.last[0] - odom.t_s) <= tolerance_s:
                     self.publish(self.pub, self.last[1])  # the same sample again: resend its forecast
                 return
         self.history.append((odom.t_s, odom.v_mps))
@@ -98,25 +98,24 @@ class VelocityPredictorNode(GraphNode):
     def try_forecast(self, force: bool = False) -> None:
         if self.pending is None:
             return
-        t_sample = self.pending[0]
-        p = self.params
-        fresh = self.profile is not None and self.profile.t_s >= t_sample - convert.STAMP_TOLERANCE_S
+        t_sample, params, profile = self.pending[0], self.params, self.profile
+        fresh = profile is not None and profile.t_s >= t_sample - convert.STAMP_TOLERANCE_S
         if not fresh and not force:
             return
-        pv = self.profile
-        plan = None if pv is None else planned_speeds_mps(pv.profile, t_sample - pv.t_s, p.dt_s, p.horizon_steps)
-        speeds = np.array([v for _, v in self.history])
-        sample = convert.ForecastSample(t_sample, self.predictor.name, p.dt_s, float(speeds[-1]),
-                                        np.zeros(0), np.zeros(0) if plan is None else plan)
+        plan = None if profile is None else planned_speeds_mps(profile.profile, t_sample - profile.t_s, params.dt_s,
+                                                               params.horizon_steps)
+        speeds = np.array([v_mps for _, v_mps in self.history])
+        name, v_now = self.predictor.name, float(speeds[-1])
         if plan is None and self.predictor.uses_plan:
-            out = convert.forecast_msg(sample, valid=False, invalid_reason="no speed profile")
-            self.warn("no plan", f"{self.predictor.name} needs the speed profile and none arrived")
+            empty = convert.ForecastSample(t_sample, name, params.dt_s, v_now, np.zeros(0), np.zeros(0))
+            out = convert.forecast_msg(empty, valid=False, invalid_reason="no speed profile")
+            self.warn("no plan", f"{name} needs the speed profile and none arrived")
         else:
             started = time.perf_counter()
             forecast = self.predictor.predict(speeds, plan)
             self.predict_time_s = time.perf_counter() - started
-            out = convert.forecast_msg(convert.ForecastSample(t_sample, sample.predictor, p.dt_s, sample.v_now_mps,
-                                                              forecast, sample.v_plan_mps))
+            out = convert.forecast_msg(convert.ForecastSample(t_sample, name, params.dt_s, v_now, forecast,
+                                                              np.zeros(0) if plan is None else plan))
             if not fresh:
                 self.count("forecasts_without_fresh_profile")
         self.pending, self.last = None, (t_sample, out)
