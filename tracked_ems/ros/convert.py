@@ -130,13 +130,13 @@ def path_msg(x_m: ArrayLike, y_m: ArrayLike, t_s: float, frame_id: str, depart_t
 
     Every pose carries the path's stamp, except the first: ``depart_t_s``, when the vehicle may
     leave it (it dwells at a stop until then)."""
-    x, y = np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)
-    heading = np.arctan2(np.diff(y), np.diff(x)) if x.size > 1 else np.zeros(1)
+    xs, ys = np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)
+    heading = np.arctan2(np.diff(ys), np.diff(xs)) if xs.size > 1 else np.zeros(1)
     heading = np.append(heading, heading[-1])
     msg = Path()
     msg.header.stamp = time_msg(t_s)
     msg.header.frame_id = frame_id
-    for x_i, y_i, heading_i in zip(x.tolist(), y.tolist(), heading.tolist()):
+    for x_i, y_i, heading_i in zip(xs.tolist(), ys.tolist(), heading.tolist()):
         pose = PoseStamped()
         pose.header.stamp, pose.header.frame_id = msg.header.stamp, frame_id
         pose.pose.position.x, pose.pose.position.y = x_i, y_i
@@ -152,10 +152,10 @@ def path_from_msg(msg: Any) -> PathSample:
     poses = list(msg.poses)
     if len(poses) < 2:
         raise InputError(f"local path has {len(poses)} pose(s), needs at least 2")
-    x = _floats([pose.pose.position.x for pose in poses], "path.poses.x")
-    y = _floats([pose.pose.position.y for pose in poses], "path.poses.y")
+    x_m = _floats([pose.pose.position.x for pose in poses], "path.poses.x")
+    y_m = _floats([pose.pose.position.y for pose in poses], "path.poses.y")
     t_s = stamp_to_s(msg.header.stamp)
-    return PathSample(t_s, str(msg.header.frame_id), x, y, max(t_s, stamp_to_s(poses[0].header.stamp)))
+    return PathSample(t_s, str(msg.header.frame_id), x_m, y_m, max(t_s, stamp_to_s(poses[0].header.stamp)))
 
 
 @dataclass(frozen=True)
@@ -170,7 +170,7 @@ class PathAttributes:
 
     @property
     def size(self) -> int | None:
-        return next((c.size for c in self.columns().values()), None)
+        return next((column.size for column in self.columns().values()), None)
 
     def columns(self) -> dict[str, FloatArray]:
         return {name: getattr(self, name) for name in ATTRIBUTE_FIELDS if getattr(self, name) is not None}
@@ -184,7 +184,8 @@ def path_attributes_msg(attributes: PathAttributes, frame_id: str) -> PointCloud
     columns = {name: np.asarray(values, dtype="<f8").reshape(-1) for name, values in attributes.columns().items()}
     n_points = attributes.size or 0
     if any(column.size != n_points for column in columns.values()):
-        raise InputError(f"path attributes: columns of different lengths {[c.size for c in columns.values()]}")
+        lengths = [column.size for column in columns.values()]
+        raise InputError(f"path attributes: columns of different lengths {lengths}")
     msg = PointCloud2()
     msg.header.stamp = time_msg(attributes.t_s)
     msg.header.frame_id = frame_id
@@ -355,23 +356,25 @@ def speed_profile_msg(profile: CoreProfile, t_s: float, frame_id: str, s_offset_
     at a stop ends standing: when the planner could not brake in time (last speed > 0), a last point
     at v = 0 is added at the same place and time, so a reader holding the last speed stops there (as
     sim.drive reads a plan); a one-point (standing) profile is sent as two points."""
-    s, v, a, t, kappa = (np.asarray(column, dtype=np.float64) for column in
-                         (profile.s_m, profile.v_mps, profile.a_mps2, profile.t_s, profile.curvature_1pm))
+    s_m, v_mps, a_mps2, times_s, kappa = (np.asarray(column, dtype=np.float64) for column in
+                                          (profile.s_m, profile.v_mps, profile.a_mps2, profile.t_s,
+                                           profile.curvature_1pm))
     grade = None if grade_rad is None else np.asarray(grade_rad, dtype=np.float64)
-    if s.size == 1 or (profile.ends_at_stop and v[-1] > 0.0):
-        s, t, kappa = np.append(s, s[-1]), np.append(t, t[-1]), np.append(kappa, kappa[-1])
-        v, a = np.append(v, 0.0 if profile.ends_at_stop else v[-1]), np.append(a, 0.0)
+    if s_m.size == 1 or (profile.ends_at_stop and v_mps[-1] > 0.0):
+        s_m, times_s, kappa = np.append(s_m, s_m[-1]), np.append(times_s, times_s[-1]), np.append(kappa, kappa[-1])
+        v_mps = np.append(v_mps, 0.0 if profile.ends_at_stop else v_mps[-1])
+        a_mps2 = np.append(a_mps2, 0.0)
         grade = None if grade is None else np.append(grade, grade[-1])
     msg = SpeedProfile()
     msg.header.stamp = time_msg(t_s)
     msg.header.frame_id = frame_id
     msg.dt_s = float(dt_s)
-    msg.s_m = float_array(s - s[0])
-    msg.v_mps, msg.a_mps2, msg.t_s = float_array(v), float_array(a), float_array(t)
+    msg.s_m = float_array(s_m - s_m[0])
+    msg.v_mps, msg.a_mps2, msg.t_s = float_array(v_mps), float_array(a_mps2), float_array(times_s)
     msg.curvature_1pm = float_array(kappa)
-    msg.grade_rad = float_array(np.zeros(s.size) if grade is None else grade)
+    msg.grade_rad = float_array(np.zeros(s_m.size) if grade is None else grade)
     msg.s_offset_m = float(s_offset_m)
-    msg.v_now_mps, msg.a_now_mps2 = float(v[0]), float(profile.a0_mps2)
+    msg.v_now_mps, msg.a_now_mps2 = float(v_mps[0]), float(profile.a0_mps2)
     msg.converged, msg.iterations, msg.solve_time_s = bool(profile.converged), int(profile.iterations), solve_time_s
     return msg
 
@@ -389,20 +392,20 @@ def speed_profile_from_msg(msg: Any) -> ProfileSample:
     sizes = {name: column.size for name, column in arrays.items()}
     if len(set(sizes.values())) != 1 or sizes["t_s"] < 2:
         raise InputError(f"speed_profile: arrays need one common length >= 2, got {sizes}")
-    s, v, a, t = arrays["s_m"], arrays["v_mps"], arrays["a_mps2"], arrays["t_s"]
-    if np.any(v < 0.0):
-        raise InputError(f"speed_profile.v_mps[{int(np.argmax(v < 0.0))}] is negative")
-    if t[0] != 0.0 or np.any(np.diff(t) < 0.0) or np.any(np.diff(s) < 0.0):
+    s_m, v_mps, a_mps2, times_s = arrays["s_m"], arrays["v_mps"], arrays["a_mps2"], arrays["t_s"]
+    if np.any(v_mps < 0.0):
+        raise InputError(f"speed_profile.v_mps[{int(np.argmax(v_mps < 0.0))}] is negative")
+    if times_s[0] != 0.0 or np.any(np.diff(times_s) < 0.0) or np.any(np.diff(s_m) < 0.0):
         raise InputError("speed_profile: t_s must start at 0 and t_s, s_m must not decrease")
-    dt = _finite(msg.dt_s, "speed_profile.dt_s", non_negative=True)
-    a0 = float(msg.a_now_mps2) if math.isfinite(float(msg.a_now_mps2)) else 0.0
-    profile = CoreProfile(s, v, a, t, arrays["curvature_1pm"], v.copy(), int(msg.iterations), bool(msg.converged),
-                          True, bool(v[-1] == 0.0), "", a0)
+    dt_s = _finite(msg.dt_s, "speed_profile.dt_s", non_negative=True)
+    a_now = float(msg.a_now_mps2) if math.isfinite(float(msg.a_now_mps2)) else 0.0
+    profile = CoreProfile(s_m, v_mps, a_mps2, times_s, arrays["curvature_1pm"], v_mps.copy(), int(msg.iterations),
+                          bool(msg.converged), True, bool(v_mps[-1] == 0.0), "", a_now)
     grade = _floats(msg.grade_rad, "speed_profile.grade_rad")
-    if grade.size != s.size:
-        grade = np.zeros(s.size)
+    if grade.size != s_m.size:
+        grade = np.zeros(s_m.size)
     return ProfileSample(stamp_to_s(msg.header.stamp), profile, _finite(msg.s_offset_m, "speed_profile.s_offset_m"),
-                         dt, grade)
+                         dt_s, grade)
 
 
 # ------------------------------------------------------------------ velocity forecast

@@ -69,7 +69,7 @@ GRAPH_TOPICS: dict[str, str] = {name: msgtype for name, (msgtype, _qos_profile) 
 # and what offline replay reads. The speed limits are optional (only paths with limits).
 INPUT_TOPICS: tuple[str, ...] = (TOPIC_PATH, TOPIC_SPEED_LIMITS, TOPIC_ODOM, TOPIC_BATTERY, TOPIC_GENSET_STATE)
 OPTIONAL_INPUT_TOPICS: frozenset[str] = frozenset({TOPIC_SPEED_LIMITS})
-REQUIRED_INPUT_TOPICS: tuple[str, ...] = tuple(t for t in INPUT_TOPICS if t not in OPTIONAL_INPUT_TOPICS)
+REQUIRED_INPUT_TOPICS: tuple[str, ...] = tuple(topic for topic in INPUT_TOPICS if topic not in OPTIONAL_INPUT_TOPICS)
 
 # Published transient-local: the recorder subscribes them transient-local from the start, so a
 # path sent before it matched is still recorded.

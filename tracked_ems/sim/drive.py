@@ -470,17 +470,11 @@ class TraceDriver:
         return self.n_steps + 1
 
 
-def driver_for(
-    scenario: Scenario,
-    dt_s: float = 1.0,
-    horizon_steps: int = 5,
-    seed: int = 0,
-    laps: int = 1,
-    planner_params: PlannerParams | None = None,
-    driver_params: DriverParams | None = None,
-    vehicle: VehicleParams | None = None,
-) -> PathDriver | TraceDriver:
-    """The driver of ``scenario``: a path is replanned locally, a speed trace followed."""
+def driver_for(scenario: Scenario, dt_s: float, horizon_steps: int, seed: int, laps: int,
+               planner_params: PlannerParams | None = None, driver_params: DriverParams | None = None,
+               vehicle: VehicleParams | None = None) -> PathDriver | TraceDriver:
+    """The driver of ``scenario`` (``drive_scenario``'s arguments): a path is replanned locally, a
+    speed trace followed (``laps`` is a path's)."""
     if isinstance(scenario, PathScenario):
         return PathDriver(scenario, planner_params, driver_params, seed, laps, dt_s, horizon_steps, vehicle)
     return TraceDriver(scenario, planner_params, driver_params, seed, dt_s, horizon_steps, vehicle)
