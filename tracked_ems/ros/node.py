@@ -24,6 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
@@ -103,6 +104,15 @@ class GraphNode(Node):
         except Exception as exc:  # noqa: BLE001 - the context may go away between the check and the call
             if not self.stopping:
                 self.warn("publish", f"publish on {publisher.topic_name} failed: {exc}")
+
+    def wait_acked(self, publisher: Publisher, timeout_s: float) -> bool:
+        """Block until every reader of ``publisher`` acknowledged what it sent (reliable QoS), so that it
+        holds a latched path before the odometry that needs it goes out on another topic; warn (and
+        return False) after ``timeout_s``."""
+        if publisher.get_subscription_count() and not publisher.wait_for_all_acked(Duration(seconds=timeout_s)):
+            self.warn("ack", f"{publisher.topic_name} not acknowledged within {timeout_s} s")
+            return False
+        return True
 
     def warn(self, key: str, message: str) -> None:
         """A warning at most every WARN_THROTTLE_S per ``key``; every call is counted for /diagnostics."""

@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.duration import Duration
 
 from tracked_ems.cli.graph_report import charge_value_of_config, run_summary, write_run
 from tracked_ems.ems.mpc import load_mpc_params
@@ -95,11 +94,8 @@ class PlantSimNode(GraphNode):
         self.publish(self.limits_pub, convert.path_attributes_msg(attributes, params.frame_id))
         self.publish(self.path_pub, convert.path_msg(path.x_m, path.y_m, t_s, params.frame_id, t_s + path.wait_s))
         self.count("paths")
-        # Reliable readers acknowledge: the planner holds the path before this step's odometry.
-        for publisher in (self.limits_pub, self.path_pub):
-            if publisher.get_subscription_count() and not publisher.wait_for_all_acked(
-                    Duration(seconds=ACK_TIMEOUT_S)):
-                self.warn("ack", f"{publisher.topic_name} not acknowledged within {ACK_TIMEOUT_S} s")
+        for publisher in (self.limits_pub, self.path_pub):  # the planner holds them before this step's odometry
+            self.wait_acked(publisher, ACK_TIMEOUT_S)
 
     # ---------------------------------------------------------------- what comes back
     def on_setpoint(self, msg: SetpointMsg) -> None:
