@@ -3,38 +3,51 @@
 The drive (what the vehicle does: planner + motion controller) does not depend on the
 EMS (the traction motors' limit equals the battery's discharge limit, so any EMS can carry
 the demand), so it is computed once per scenario and every strategy is scored on it.
-Per step, the same core calls the node graph makes: forecast -> demand (eq. 13) ->
-strategy -> plant.
+Per step, the same core step the ems node makes (tracked_ems.ems.controller: road estimate,
+horizon, demand forecast (eq. 13), strategy), then the plant.
 """
 
 from __future__ import annotations
 
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from tracked_ems.ems.forecast import RoadEstimate, demand_forecast_w, estimate_road
-from tracked_ems.ems.strategy import EmsInputs, Mode, Strategy
+from tracked_ems.ems.controller import (
+    BatteryInput,
+    ControllerInputs,
+    EmsController,
+    ForecastInput,
+    GensetInput,
+    GridPlan,
+    OdometryInput,
+    RoutePosition,
+    plan_horizon_steps,
+)
+from tracked_ems.ems.rule import PowerFollowingRule
+from tracked_ems.ems.strategy import Mode, Strategy
+from tracked_ems.ems.supervisor import Supervisor, load_supervisor_params
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.model.vehicle import step_demand_w
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.windows import history_matrix_mps
 from tracked_ems.sim.drive import Drive
-from tracked_ems.sim.plant import Plant, Road, StepRecord
+from tracked_ems.sim.plant import Plant, PlantState, Road, StepRecord
 
 FloatArray = NDArray[np.float64]
 
 
 class DemandSource(Protocol):
+    """What the EMS knows ahead at step k, added to the controller's inputs of that step."""
+
     horizon_steps: int
 
-    def demand_w(self, k: int, v_now_mps: float, road: RoadEstimate, powertrain: Powertrain,
-                 dt_s: float, s_now_m: float = 0.0) -> FloatArray: ...
+    def inputs(self, k: int, now: ControllerInputs, s_now_m: float) -> ControllerInputs: ...
 
 
 def drive_demand_w(drive: Drive, powertrain: Powertrain) -> FloatArray:
@@ -46,38 +59,41 @@ def drive_demand_w(drive: Drive, powertrain: Powertrain) -> FloatArray:
 class OracleDemand:
     """The true future demand (perfect forecast), zero-padded past the end of the drive."""
 
+    predictor_name = "oracle"
+
     def __init__(self, drive: Drive, powertrain: Powertrain, horizon_steps: int) -> None:
         self.horizon_steps = horizon_steps
         self._padded = np.concatenate([drive_demand_w(drive, powertrain), np.zeros(horizon_steps)])
 
-    def demand_w(self, k: int, v_now_mps: float, road: RoadEstimate, powertrain: Powertrain,
-                 dt_s: float, s_now_m: float = 0.0) -> FloatArray:
-        return self._padded[k:k + self.horizon_steps]
+    def inputs(self, k: int, now: ControllerInputs, s_now_m: float) -> ControllerInputs:
+        demand = self._padded[k:k + self.horizon_steps]
+        return replace(now, forecast=ForecastInput(now.t_s, np.zeros(0), self.predictor_name, p_req_w=demand))
 
 
 class PredictedDemand:
-    """Demand from a velocity forecast: the predictor for its H_p steps, the plan beyond them.
+    """A velocity forecast for the predictor's H_p steps and the drive's plan (the controller puts
+    the plan beyond them), with the route's nominal road when the drive has a path.
 
     Forecasts depend only on the drive (speed history and plans), so they are computed in one
     batch; the live predictor node computes the same numbers one step at a time.
     """
 
     def __init__(self, drive: Drive, predictor: Predictor, horizon_steps: int) -> None:
-        if drive.horizon_steps < max(horizon_steps, predictor.horizon_steps):
+        if drive.horizon_steps < plan_horizon_steps(predictor.horizon_steps, horizon_steps):
             raise InputError(f"drive has plans of {drive.horizon_steps} steps, need {horizon_steps} "
                              f"(MPC) and {predictor.horizon_steps} (predictor)")
         self.horizon_steps = horizon_steps
         self.predictor_name = predictor.name
-        n_pred = predictor.horizon_steps
         history = history_matrix_mps(drive.v_mps, predictor.history_steps, drive.n_steps)
-        speeds = predictor.predict_batch(history, drive.plan_mps[:, :n_pred])
-        self.speeds_mps = np.concatenate([speeds, drive.plan_mps[:, n_pred:horizon_steps]], axis=1)[:, :horizon_steps]
+        self.forecast_mps = predictor.predict_batch(history, drive.plan_mps[:, :predictor.horizon_steps])
+        self.plan_mps = drive.plan_mps
         self.preview = drive.preview
 
-    def demand_w(self, k: int, v_now_mps: float, road: RoadEstimate, powertrain: Powertrain,
-                 dt_s: float, s_now_m: float = 0.0) -> FloatArray:
-        return demand_forecast_w(v_now_mps, self.speeds_mps[k], dt_s, road, powertrain.params.vehicle,
-                                 self.preview, s_now_m)
+    def inputs(self, k: int, now: ControllerInputs, s_now_m: float) -> ControllerInputs:
+        t = now.t_s
+        route = None if self.preview is None else RoutePosition(self.preview, s_now_m)
+        return replace(now, forecast=ForecastInput(t, self.forecast_mps[k], self.predictor_name),
+                       plan=GridPlan(t, self.plan_mps[k]), route=route)
 
 
 @dataclass
@@ -139,30 +155,48 @@ def fuel_equivalent_g(fuel_g: float, soc_initial: float, soc_final: float, charg
 
 def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain: Powertrain,
               charge_value_g_per_soc: float, soc_initial: float | None = None) -> RunResult:
-    """Step the plant through the drive under ``strategy``."""
+    """Step the plant through the drive under ``strategy``, each step one call of the EMS controller."""
     started = time.perf_counter()
     dt = drive.dt_s
     plant = Plant(powertrain, dt)
-    vehicle = powertrain.params.vehicle
     state = plant.initial_state(soc_initial, v_mps=float(drive.v_mps[0]))
-    road = RoadEstimate(vehicle.rolling_resistance, 0.0)
+    controller = offline_controller(powertrain, strategy, dt, demand.horizon_steps)
     records: list[StepRecord] = []
     modes: list[Mode] = []
     solve: list[float] = []
+    last: StepRecord | None = None
     for k in range(drive.n_steps):
-        forecast = demand.demand_w(k, state.v_mps, road, powertrain, dt, state.distance_m)
+        inputs = demand.inputs(k, measured_inputs(state, last), state.distance_m)
         tick = time.perf_counter()
-        decision = strategy.decide(EmsInputs(state.t_s, state.soc, state.engine_speed_rpm, forecast), dt)
+        decision = controller.step(inputs).decision
         solve.append(time.perf_counter() - tick)
         actual = Road(float(drive.grade_rad[k]), float(drive.rolling_resistance[k]), float(drive.curvature_1pm[k]))
-        v_start = state.v_mps
-        state, record = plant.step(state, actual, float(drive.v_mps[k + 1]), decision.setpoint)
-        # what an EMS on the vehicle can measure: genset + battery power (demand + friction braking)
-        measured_bus_w = record.p_gen_w + record.p_batt_w
-        road = estimate_road(measured_bus_w, v_start, state.v_mps, dt, record.yaw_rate_radps, vehicle, road)
-        records.append(record)
+        state, last = plant.step(state, actual, float(drive.v_mps[k + 1]), decision.setpoint)
+        records.append(last)
         modes.append(decision.mode)
     if not records:
         raise InputError(f"{drive.name}: the drive has no steps")
     return RunResult(drive.name, strategy.name, records, modes, solve, state.soc, time.perf_counter() - started,
                      charge_value_g_per_soc)
+
+
+def offline_controller(powertrain: Powertrain, strategy: Strategy, dt_s: float, horizon_steps: int) -> EmsController:
+    """The EMS controller the offline loop steps: ``strategy`` decides every step (inputs are always
+    fresh); solve times are not held against a budget (a run must not depend on the machine's load)."""
+    lim = powertrain.params.limits
+    supervisor = Supervisor(replace(load_supervisor_params(), control_period_s=dt_s), lim.engine_speed_min_rpm,
+                            lim.engine_speed_rate_max_rpm_per_s)
+    return EmsController(powertrain, strategy, PowerFollowingRule(powertrain.genset), supervisor, dt_s,
+                         horizon_steps, flag_slow_solves=False)
+
+
+def measured_inputs(state: PlantState, last: StepRecord | None) -> ControllerInputs:
+    """What an EMS on the vehicle measures at the start of a step: speed, SOC, engine speed, and
+    over the step just ended the yaw rate and genset + battery power (demand + friction braking)."""
+    t = state.t_s
+    return ControllerInputs(
+        t,
+        OdometryInput(t, state.v_mps, 0.0 if last is None else last.yaw_rate_radps),
+        BatteryInput(t, state.soc, None if last is None else last.p_batt_w),
+        GensetInput(t, state.engine_speed_rpm, 0.0 if last is None else last.p_gen_w),
+    )

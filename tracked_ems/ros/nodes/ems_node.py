@@ -15,36 +15,29 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import replace
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import BatteryState
 
 from tracked_ems.config import load_params
-from tracked_ems.ems.dp import DpGrid, load_dp_grid
-from tracked_ems.ems.forecast import (
-    RoadEstimate,
-    demand_forecast_w,
-    estimate_road,
-    road_preview,
-    step_distance_m,
+from tracked_ems.ems.controller import (
+    BatteryInput,
+    ControllerInputs,
+    EmsController,
+    ForecastInput,
+    GensetInput,
+    OdometryInput,
+    ProfilePlan,
 )
+from tracked_ems.ems.dp import DpGrid, load_dp_grid
 from tracked_ems.ems.mpc import Mpc, MpcParams, load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
-from tracked_ems.ems.supervisor import (
-    Directive,
-    Supervisor,
-    SupervisorParams,
-    forecast_horizon_mps,
-    load_supervisor_params,
-)
+from tracked_ems.ems.strategy import Mode
+from tracked_ems.ems.supervisor import Supervisor, SupervisorParams, load_supervisor_params
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import load_powertrain
-from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import (
@@ -74,18 +67,16 @@ class EmsNode(GraphNode):
         self.sup_params = self.parameters(SupervisorParams, load_supervisor_params(), SUPERVISOR_SPECS, "supervisor.")
         self.timing = self.parameters(NodeTiming, load_ems_timing(), TIMING_SPECS, "node.")
         self.dt = self.sup_params.control_period_s
-        self.build()
         lim = self.powertrain.params.limits
-        self.supervisor = Supervisor(self.sup_params, lim.engine_speed_min_rpm, lim.engine_speed_rate_max_rpm_per_s)
-        self.road = RoadEstimate(self.powertrain.params.vehicle.rolling_resistance, 0.0)
+        supervisor = Supervisor(self.sup_params, lim.engine_speed_min_rpm, lim.engine_speed_rate_max_rpm_per_s)
+        self.controller = EmsController(self.powertrain, *self.strategies(), supervisor, self.dt,
+                                        self.mpc_params.horizon_steps)
         self.odom: convert.OdomSample | None = None
         self.battery: convert.BatterySample | None = None
         self.genset: convert.GensetSample | None = None
         self.profile: convert.ProfileSample | None = None
-        self.used_profile: convert.ProfileSample | None = None  # the profile of the last decision
         self.forecast: convert.ForecastSample | None = None
         self.forecast_error = ""
-        self.previous: tuple[float, float] | None = None  # (stamp, speed) of the last decision's state
         self.last: tuple[float, GensetSetpoint, EmsDecision] | None = None
         self.due_since: float | None = None
         self.set_pub = self.create_publisher(GensetSetpoint, topics.TOPIC_SETPOINT, topics.QOS_COMMAND)
@@ -100,16 +91,17 @@ class EmsNode(GraphNode):
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "waiting for inputs")
 
-    def build(self) -> None:
-        self.mpc = Mpc(self.powertrain, self.mpc_params, self.grid, self.dt, self.rule_params)
-        self.rule = PowerFollowingRule(self.powertrain.genset, self.rule_params)
+    def strategies(self) -> tuple[Mpc, PowerFollowingRule]:
+        """The MPC and its fallback rule from the current parameters."""
+        return (Mpc(self.powertrain, self.mpc_params, self.grid, self.dt, self.rule_params),
+                PowerFollowingRule(self.powertrain.genset, self.rule_params))
 
     def apply_parameters(self, group: DataclassParameters[Any]) -> None:
         name = {MpcParams: "mpc_params", RuleParams: "rule_params", DpGrid: "grid", SupervisorParams: "sup_params",
                 NodeTiming: "timing"}[group.cls]
         setattr(self, name, group.value)
-        self.supervisor.params = self.sup_params
-        self.build()
+        self.controller.supervisor.params = self.sup_params
+        self.controller.use(*self.strategies(), self.mpc_params.horizon_steps)
 
     # ---------------------------------------------------------------- inputs
     def _newer(self, old: float | None, new: float, what: str) -> None:
@@ -184,25 +176,13 @@ class EmsNode(GraphNode):
             self.decide(now)
 
     def decide(self, t_s: float) -> None:
-        states = (self.odom, self.battery, self.genset)
-        state_t = None if any(s is None for s in states) else min(s.t_s for s in states if s is not None)
         f = self.forecast
-        directive = self.supervisor.directive(t_s, state_t, None if f is None else f.t_s, self.forecast_error)
-        p_req = np.zeros(0)
-        if directive.mode in (Mode.HOLD, Mode.SAFE_IDLE):
-            decision = self.supervisor.command_without_controller(directive, t_s)
-            over = False
-        else:
-            decision, p_req = self.control(t_s, directive)
-            decision, over = self.supervisor.accept(decision, t_s)
+        out = self.controller.step(self.controller_inputs(t_s))
+        decision = out.decision
         soc = self.battery.soc if self.battery is not None else math.nan
-        power = decision.p_gen_target_w
-        if not math.isfinite(power):  # hold / safe idle: the power at the commanded point
-            sp = decision.setpoint
-            power = float(self.powertrain.genset.electric_power_w(sp.engine_speed_rpm, sp.generator_torque_nm))
-        setpoint = convert.setpoint_msg(decision, t_s, power)
-        self.last = (t_s, setpoint, convert.decision_msg(decision, t_s, soc, p_req, "" if f is None else f.predictor,
-                                                         self.dt, over))
+        setpoint = convert.setpoint_msg(decision, t_s, out.genset_power_w)
+        self.last = (t_s, setpoint, convert.decision_msg(decision, t_s, soc, out.p_req_forecast_w,
+                                                         "" if f is None else f.predictor, self.dt, out.over_budget))
         self.due_since = None
         self.publish(self.set_pub, setpoint)
         self.publish(self.dec_pub, self.last[2])
@@ -210,51 +190,25 @@ class EmsNode(GraphNode):
         level = DiagnosticStatus.OK if decision.mode == Mode.MPC else DiagnosticStatus.WARN
         self.set_status(level, f"{decision.mode.name}" + (f": {decision.reason}" if decision.reason else ""))
 
-    def control(self, t_s: float, directive: Directive) -> tuple[Decision, np.ndarray]:
-        """MPC or rule on the current state (inputs fresh: the supervisor checked their age)."""
-        assert self.odom is not None and self.battery is not None and self.genset is not None
-        vehicle, n = self.powertrain.params.vehicle, self.mpc_params.horizon_steps
-        v_now = self.odom.v_mps
-        p_bus = None if self.battery.p_batt_w is None else self.battery.p_batt_w + self.genset.genset_power_w
-        last_step = self.previous is not None and abs(t_s - self.previous[0] - self.dt) <= TOL
-        if last_step and self.previous is not None and p_bus is not None:
-            # the bus power of the step that just ended (= demand + friction braking) gives the road
-            self.road = estimate_road(p_bus, self.previous[1], v_now, self.dt, self.odom.yaw_rate_radps, vehicle,
-                                      self.road)
-        travelled = step_distance_m(self.previous[1], v_now, self.dt) if last_step and self.previous else 0.0
-        self.previous = (t_s, v_now)
-        plan, preview = None, None
-        timeout_s = self.dt * self.sup_params.forecast_timeout_periods
-        pv = self.profile
-        if pv is not None and abs(pv.t_s - t_s) <= timeout_s + TOL:
-            plan = planned_speeds_mps(pv.profile, t_s - pv.t_s, self.dt, n)
-        if pv is not None and abs(pv.t_s - t_s) <= TOL:  # the road ahead, by arc length from the vehicle
-            before = self.used_profile
-            if before is None or not last_step or abs(before.t_s + self.dt - t_s) > TOL:
-                before = None
-            preview = road_preview(pv.road, None if before is None else before.road, travelled)
-            self.used_profile = pv
-        if directive.mode == Mode.MPC and self.forecast is not None:
-            speeds = forecast_horizon_mps(self.forecast.v_mps, directive.forecast_age_steps, n, plan)
-            p_req = demand_forecast_w(v_now, speeds, self.dt, self.road, vehicle, preview, 0.0)
-            inputs = EmsInputs(t_s, self.battery.soc, self.genset.engine_speed_rpm, p_req)
-            decision = self.mpc.decide(inputs, self.dt)
-            if directive.reason and not decision.reason:
-                decision = replace(decision, reason=directive.reason)
-            return decision, p_req
-        if plan is not None:
-            p_req = demand_forecast_w(v_now, plan[:1], self.dt, self.road, vehicle, preview, 0.0)
-        else:  # no plan either: this step's demand as the last one's
-            p_req = np.array([p_bus if p_bus is not None else 0.0])
-        decision = self.rule.decide(EmsInputs(t_s, self.battery.soc, self.genset.engine_speed_rpm, p_req), self.dt)
-        return replace(decision, reason=directive.reason), p_req
+    def controller_inputs(self, t_s: float) -> ControllerInputs:
+        """The latest samples as the core controller's inputs."""
+        o, b, g, f, pv = self.odom, self.battery, self.genset, self.forecast, self.profile
+        return ControllerInputs(
+            t_s,
+            None if o is None else OdometryInput(o.t_s, o.v_mps, o.yaw_rate_radps),
+            None if b is None else BatteryInput(b.t_s, b.soc, b.p_batt_w),
+            None if g is None else GensetInput(g.t_s, g.engine_speed_rpm, g.genset_power_w),
+            None if f is None else ForecastInput(f.t_s, f.v_mps, f.predictor),
+            None if pv is None else ProfilePlan(pv.t_s, pv.profile, pv.road),
+            self.forecast_error,
+        )
 
     def diagnostic_values(self) -> dict[str, object]:
         ages = {f"{name}_stamp_s": "none" if s is None else s.t_s for name, s in
                 (("odom", self.odom), ("battery", self.battery), ("genset", self.genset), ("forecast", self.forecast))}
         return {**ages, "last_decision_stamp_s": self.last[0] if self.last else "none",
                 "last_solve_time_s": self.last[2].solve_time_s if self.last else "none",
-                "road_resistance_coefficient": self.road.resistance_coefficient}
+                "road_resistance_coefficient": self.controller.road.resistance_coefficient}
 
 
 def main(args: list[str] | None = None) -> int:

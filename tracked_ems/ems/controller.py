@@ -1,0 +1,257 @@
+"""The EMS control step, written once: the ems node, the offline closed loop and (through the
+node) the bag replay call :meth:`EmsController.step` with the latest samples they hold.
+
+One step at time ``t``: the supervisor's directive from the ages of the inputs; then, when a
+controller may decide, the road estimate from the bus power of the step just ended (eq. 13
+inverted, consecutive steps only), the distance travelled, the road preview ahead, the horizon
+speeds (the forecast for its own steps, the plan beyond them, shifted by the forecast's age), the
+demand forecast (eq. 13 per step) and the strategy's decision (the MPC, or any other strategy the
+offline loop scores) or the power-following rule when the forecast is missing, stale or
+malformed; the supervisor finally accepts the decision (flags an MPC solve over its budget).
+
+Two inputs exist only offline and say what the offline loop knows that the node does not: the
+whole route's nominal road with the vehicle's arc length on it (:class:`RoutePosition`; the node
+previews the road from the profile's points instead) and a forecast of the demand itself (the
+oracle's true demand, :attr:`ForecastInput.p_req_w`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tracked_ems.ems.forecast import (
+    Road,
+    RoadEstimate,
+    RoadPreview,
+    demand_forecast_w,
+    estimate_road,
+    road_preview,
+    step_distance_m,
+)
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, Strategy
+from tracked_ems.ems.supervisor import Directive, Supervisor, forecast_horizon_mps, shift_forecast_mps
+from tracked_ems.errors import InputError
+from tracked_ems.model.powertrain import Powertrain
+from tracked_ems.planning.resample import planned_speeds_mps
+from tracked_ems.planning.speed_planner import SpeedProfile
+
+FloatArray = NDArray[np.float64]
+
+STAMP_TOLERANCE_S = 1e-6  # stamps are ns integers; sums of float periods land within this
+
+
+def plan_horizon_steps(predictor_steps: int, mpc_horizon_steps: int) -> int:
+    """Steps of plan a closed loop needs: the predictor's input and the MPC horizon beyond it."""
+    return max(predictor_steps, mpc_horizon_steps)
+
+
+# ------------------------------------------------------------------ inputs
+@dataclass(frozen=True)
+class OdometryInput:
+    t_s: float
+    v_mps: float
+    yaw_rate_radps: float
+
+
+@dataclass(frozen=True)
+class BatteryInput:
+    t_s: float
+    soc: float
+    p_batt_w: float | None  # output power over the step just ended (discharge > 0); None when unknown
+
+
+@dataclass(frozen=True)
+class GensetInput:
+    t_s: float
+    engine_speed_rpm: float
+    genset_power_w: float  # electric power over the step just ended
+
+
+@dataclass(frozen=True)
+class ForecastInput:
+    """A velocity forecast made at ``t_s``: speeds at t + dt ... for the predictor's steps."""
+
+    t_s: float
+    v_mps: FloatArray
+    predictor: str = ""
+    p_req_w: FloatArray | None = None  # the demand itself when known (offline oracle): used as is
+
+
+class Plan(Protocol):
+    """A speed plan made at ``t_s``: its speeds on the control grid and the road at its points."""
+
+    @property
+    def t_s(self) -> float: ...
+
+    @property
+    def road(self) -> Road | None: ...
+
+    def speeds_mps(self, t_s: float, dt_s: float, n_steps: int) -> FloatArray: ...
+
+
+@dataclass(frozen=True)
+class ProfilePlan:
+    """The planner's speed profile (by time from its stamp) with the road by arc length from the
+    vehicle at its points (the ems node's /planning/speed_profile)."""
+
+    t_s: float
+    profile: SpeedProfile
+    road: Road | None = None
+
+    def speeds_mps(self, t_s: float, dt_s: float, n_steps: int) -> FloatArray:
+        return planned_speeds_mps(self.profile, t_s - self.t_s, dt_s, n_steps)
+
+
+@dataclass(frozen=True)
+class GridPlan:
+    """Planned speeds already on the control grid, v(t + dt) ... (the offline drive's plans)."""
+
+    t_s: float
+    v_mps: FloatArray
+    road: None = None
+
+    def speeds_mps(self, t_s: float, dt_s: float, n_steps: int) -> FloatArray:
+        return shift_forecast_mps(self.v_mps, max(int(round((t_s - self.t_s) / dt_s)), 0), n_steps)
+
+
+@dataclass(frozen=True)
+class RoutePosition:
+    """The whole route's nominal road and the vehicle's arc length on it (known offline only)."""
+
+    preview: RoadPreview
+    s_m: float
+
+
+@dataclass(frozen=True)
+class ControllerInputs:
+    """What the EMS holds at ``t_s``: the latest samples with their stamps (None: never received)."""
+
+    t_s: float
+    odom: OdometryInput | None
+    battery: BatteryInput | None
+    genset: GensetInput | None
+    forecast: ForecastInput | None = None  # the latest good forecast
+    plan: Plan | None = None  # the latest speed plan
+    forecast_error: str = ""  # non-empty: the latest forecast received was malformed
+    route: RoutePosition | None = None
+
+    @property
+    def state_t_s(self) -> float | None:
+        """The oldest of the vehicle-state stamps (None when one was never received)."""
+        if self.odom is None or self.battery is None or self.genset is None:
+            return None
+        return min(self.odom.t_s, self.battery.t_s, self.genset.t_s)
+
+
+@dataclass(frozen=True)
+class ControllerOutput:
+    decision: Decision
+    p_req_forecast_w: FloatArray  # the demand forecast the decision used (empty for hold / safe idle)
+    genset_power_w: float  # the commanded electric power (at the commanded point for hold / safe idle)
+    over_budget: bool = False  # the MPC solve took longer than the supervisor's budget
+
+
+# ------------------------------------------------------------------ the step
+class EmsController:
+    """One EMS per instance: keeps the road estimate and the last step's speed and plan.
+
+    ``strategy`` decides when the supervisor allows it (the MPC on the vehicle; offline also the
+    rule, ECMS or global DP as the scored strategy), ``rule`` when the forecast is not usable.
+    ``flag_slow_solves`` False leaves wall-clock solve times out of the decisions (offline runs
+    must not depend on the machine's load).
+    """
+
+    def __init__(self, powertrain: Powertrain, strategy: Strategy, rule: Strategy, supervisor: Supervisor,
+                 dt_s: float, horizon_steps: int, *, flag_slow_solves: bool = True) -> None:
+        if not (dt_s > 0.0 and horizon_steps >= 1):
+            raise InputError(f"EMS controller: need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
+        self.powertrain, self.supervisor, self.dt_s = powertrain, supervisor, dt_s
+        self.strategy, self.rule, self.horizon_steps = strategy, rule, horizon_steps
+        self.flag_slow_solves = flag_slow_solves
+        self.road = RoadEstimate(powertrain.params.vehicle.rolling_resistance, 0.0)
+        self._previous: tuple[float, float] | None = None  # (stamp, speed) of the last controlled step
+        self._used_plan: Plan | None = None  # the plan whose road gave the last preview
+
+    def use(self, strategy: Strategy, rule: Strategy, horizon_steps: int) -> None:
+        """New controllers (parameters changed); the estimates carry over."""
+        self.strategy, self.rule, self.horizon_steps = strategy, rule, horizon_steps
+
+    def step(self, inputs: ControllerInputs) -> ControllerOutput:
+        t_s, f = inputs.t_s, inputs.forecast
+        directive = self.supervisor.directive(t_s, inputs.state_t_s, None if f is None else f.t_s,
+                                              inputs.forecast_error)
+        if directive.mode in (Mode.HOLD, Mode.SAFE_IDLE):
+            decision = self.supervisor.command_without_controller(directive, t_s)
+            p_req, over = np.zeros(0), False
+        else:
+            decision, p_req = self._control(inputs, directive)
+            if self.flag_slow_solves:
+                decision, over = self.supervisor.accept(decision, t_s)
+            else:
+                over = False
+        power = decision.p_gen_target_w
+        if not math.isfinite(power):  # hold / safe idle: the power at the commanded point
+            sp = decision.setpoint
+            power = float(self.powertrain.genset.electric_power_w(sp.engine_speed_rpm, sp.generator_torque_nm))
+        return ControllerOutput(decision, p_req, power, over)
+
+    def _control(self, inputs: ControllerInputs, directive: Directive) -> tuple[Decision, FloatArray]:
+        """The strategy or the rule on the current state (fresh: the supervisor checked its age)."""
+        odom, battery, genset, f = inputs.odom, inputs.battery, inputs.genset, inputs.forecast
+        if odom is None or battery is None or genset is None:
+            raise InputError("EMS controller: a controller step needs odometry, battery and genset state")
+        t_s, dt, n, vehicle = inputs.t_s, self.dt_s, self.horizon_steps, self.powertrain.params.vehicle
+        v_now = odom.v_mps
+        p_bus = None if battery.p_batt_w is None else battery.p_batt_w + genset.genset_power_w
+        previous = self._previous
+        consecutive = previous is not None and abs(t_s - previous[0] - dt) <= STAMP_TOLERANCE_S
+        travelled = 0.0
+        if consecutive and previous is not None:
+            if p_bus is not None:
+                # the bus power of the step that just ended (= demand + friction braking) gives the road
+                self.road = estimate_road(p_bus, previous[1], v_now, dt, odom.yaw_rate_radps, vehicle, self.road)
+            travelled = step_distance_m(previous[1], v_now, dt)
+        self._previous = (t_s, v_now)
+        plan = self._plan_speeds_mps(inputs.plan, t_s)
+        preview, s_now = self._preview(inputs.plan, t_s, consecutive, travelled), 0.0
+        if inputs.route is not None:
+            preview, s_now = inputs.route.preview, inputs.route.s_m
+        if directive.mode == Mode.MPC and f is not None:
+            if f.p_req_w is not None:
+                p_req = f.p_req_w
+            else:
+                speeds = forecast_horizon_mps(f.v_mps, directive.forecast_age_steps, n, plan)
+                p_req = demand_forecast_w(v_now, speeds, dt, self.road, vehicle, preview, s_now)
+            decision = self.strategy.decide(EmsInputs(t_s, battery.soc, genset.engine_speed_rpm, p_req), dt)
+            if directive.reason and not decision.reason:
+                decision = replace(decision, reason=directive.reason)
+            return decision, p_req
+        if plan is not None:
+            p_req = demand_forecast_w(v_now, plan[:1], dt, self.road, vehicle, preview, s_now)
+        else:  # no plan either: this step's demand as the last one's
+            p_req = np.array([p_bus if p_bus is not None else 0.0])
+        decision = self.rule.decide(EmsInputs(t_s, battery.soc, genset.engine_speed_rpm, p_req), dt)
+        return replace(decision, mode=Mode.FALLBACK_RULE, reason=directive.reason), p_req
+
+    def _plan_speeds_mps(self, plan: Plan | None, t_s: float) -> FloatArray | None:
+        """The plan's speeds over the horizon, while it is not older than the forecast timeout."""
+        timeout_s = self.dt_s * self.supervisor.params.forecast_timeout_periods
+        if plan is None or abs(plan.t_s - t_s) > timeout_s + STAMP_TOLERANCE_S:
+            return None
+        return plan.speeds_mps(t_s, self.dt_s, self.horizon_steps)
+
+    def _preview(self, plan: Plan | None, t_s: float, consecutive: bool, travelled_m: float) -> RoadPreview | None:
+        """The road ahead from a plan of this instant; the last step's plan adds the road just behind."""
+        if plan is None or plan.road is None or abs(plan.t_s - t_s) > STAMP_TOLERANCE_S:
+            return None
+        before = self._used_plan
+        if before is None or not consecutive or abs(before.t_s + self.dt_s - t_s) > STAMP_TOLERANCE_S:
+            before = None
+        preview = road_preview(plan.road, None if before is None else before.road, travelled_m)
+        self._used_plan = plan
+        return preview
