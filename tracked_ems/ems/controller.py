@@ -34,7 +34,13 @@ from tracked_ems.ems.forecast import (
     step_distance_m,
 )
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, Strategy
-from tracked_ems.ems.supervisor import Directive, Supervisor, forecast_horizon_mps, shift_forecast_mps
+from tracked_ems.ems.supervisor import (
+    Directive,
+    Supervisor,
+    SupervisorParams,
+    forecast_horizon_mps,
+    shift_forecast_mps,
+)
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.planning.resample import planned_speeds_mps
@@ -160,17 +166,19 @@ class ControllerOutput:
 class EmsController:
     """One EMS per instance: keeps the road estimate and the last step's speed and plan.
 
-    ``strategy`` decides when the supervisor allows it (the MPC on the vehicle; offline also the
-    rule, ECMS or global DP as the scored strategy), ``rule`` when the forecast is not usable.
-    ``flag_slow_solves`` False leaves wall-clock solve times out of the decisions (offline runs
-    must not depend on the machine's load).
+    The control period is the supervisor's. ``strategy`` decides when the supervisor allows it
+    (the MPC on the vehicle; offline also the rule, ECMS or global DP as the scored strategy),
+    ``rule`` when the forecast is not usable. ``flag_slow_solves`` False leaves wall-clock solve
+    times out of the decisions (offline runs must not depend on the machine's load).
     """
 
-    def __init__(self, powertrain: Powertrain, strategy: Strategy, rule: Strategy, supervisor: Supervisor,
-                 dt_s: float, horizon_steps: int, *, flag_slow_solves: bool = True) -> None:
-        if not (dt_s > 0.0 and horizon_steps >= 1):
-            raise InputError(f"EMS controller: need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
-        self.powertrain, self.supervisor, self.dt_s = powertrain, supervisor, dt_s
+    def __init__(self, powertrain: Powertrain, strategy: Strategy, rule: Strategy, supervisor: SupervisorParams,
+                 horizon_steps: int, *, flag_slow_solves: bool = True) -> None:
+        if horizon_steps < 1:
+            raise InputError(f"EMS controller: need horizon_steps >= 1, got {horizon_steps}")
+        lim = powertrain.params.limits
+        self.supervisor = Supervisor(supervisor, lim.engine_speed_min_rpm, lim.engine_speed_rate_max_rpm_per_s)
+        self.powertrain, self.dt_s = powertrain, supervisor.control_period_s
         self.strategy, self.rule, self.horizon_steps = strategy, rule, horizon_steps
         self.flag_slow_solves = flag_slow_solves
         self.road = RoadEstimate(powertrain.params.vehicle.rolling_resistance, 0.0)

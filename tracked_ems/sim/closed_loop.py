@@ -30,7 +30,7 @@ from tracked_ems.ems.controller import (
 )
 from tracked_ems.ems.rule import PowerFollowingRule
 from tracked_ems.ems.strategy import Mode, Strategy
-from tracked_ems.ems.supervisor import Supervisor, load_supervisor_params
+from tracked_ems.ems.supervisor import load_supervisor_params
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.model.vehicle import step_demand_w
@@ -183,11 +183,9 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
 def offline_controller(powertrain: Powertrain, strategy: Strategy, dt_s: float, horizon_steps: int) -> EmsController:
     """The EMS controller the offline loop steps: ``strategy`` decides every step (inputs are always
     fresh); solve times are not held against a budget (a run must not depend on the machine's load)."""
-    lim = powertrain.params.limits
-    supervisor = Supervisor(replace(load_supervisor_params(), control_period_s=dt_s), lim.engine_speed_min_rpm,
-                            lim.engine_speed_rate_max_rpm_per_s)
-    return EmsController(powertrain, strategy, PowerFollowingRule(powertrain.genset), supervisor, dt_s,
-                         horizon_steps, flag_slow_solves=False)
+    supervisor = replace(load_supervisor_params(), control_period_s=dt_s)
+    return EmsController(powertrain, strategy, PowerFollowingRule(powertrain.genset), supervisor, horizon_steps,
+                         flag_slow_solves=False)
 
 
 def measured_inputs(state: PlantState, last: StepRecord | None) -> ControllerInputs:

@@ -4,10 +4,10 @@ Subscribes /ems/velocity_forecast, /planning/speed_profile, /vehicle/odom, /vehi
 /vehicle/genset_state; publishes /ems/genset_setpoint and /ems/decision. A period's decision is
 made when its forecast has arrived with the vehicle state and the speed profile of the same
 instant (the plan beyond the predictor's steps; not waited for when no profiles come), or after
-``node.input_wait_s`` of wall time with what there is. tracked_ems.ems.supervisor picks the
-controller (MPC, rule, hold, safe idle); the demand forecast and road estimate are the offline
-loop's functions (tracked_ems.ems.forecast). Parameters: mpc.*, rule.*, dp_grid.*,
-supervisor.*, node.* of config/ems.yaml, 1:1 to the core dataclasses.
+``node.input_wait_s`` of wall time with what there is. The step itself (supervisor, road
+estimate, horizon, MPC or rule) is the offline loop's: tracked_ems.ems.controller; this node
+keeps the latest samples, decides when to step, and publishes. Parameters: mpc.*, rule.*,
+dp_grid.*, supervisor.*, node.* of config/ems.yaml, 1:1 to the core dataclasses.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -22,20 +23,12 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import BatteryState
 
 from tracked_ems.config import load_params
-from tracked_ems.ems.controller import (
-    BatteryInput,
-    ControllerInputs,
-    EmsController,
-    ForecastInput,
-    GensetInput,
-    OdometryInput,
-    ProfilePlan,
-)
+from tracked_ems.ems import controller as ctl
 from tracked_ems.ems.dp import DpGrid, load_dp_grid
 from tracked_ems.ems.mpc import Mpc, MpcParams, load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
 from tracked_ems.ems.strategy import Mode
-from tracked_ems.ems.supervisor import Supervisor, SupervisorParams, load_supervisor_params
+from tracked_ems.ems.supervisor import SupervisorParams, load_supervisor_params
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.ros import convert, topics
@@ -67,10 +60,8 @@ class EmsNode(GraphNode):
         self.sup_params = self.parameters(SupervisorParams, load_supervisor_params(), SUPERVISOR_SPECS, "supervisor.")
         self.timing = self.parameters(NodeTiming, load_ems_timing(), TIMING_SPECS, "node.")
         self.dt = self.sup_params.control_period_s
-        lim = self.powertrain.params.limits
-        supervisor = Supervisor(self.sup_params, lim.engine_speed_min_rpm, lim.engine_speed_rate_max_rpm_per_s)
-        self.controller = EmsController(self.powertrain, *self.strategies(), supervisor, self.dt,
-                                        self.mpc_params.horizon_steps)
+        self.controller = ctl.EmsController(self.powertrain, *self.strategies(), self.sup_params,
+                                            self.mpc_params.horizon_steps)
         self.odom: convert.OdomSample | None = None
         self.battery: convert.BatterySample | None = None
         self.genset: convert.GensetSample | None = None
@@ -81,13 +72,14 @@ class EmsNode(GraphNode):
         self.due_since: float | None = None
         self.set_pub = self.create_publisher(GensetSetpoint, topics.TOPIC_SETPOINT, topics.QOS_COMMAND)
         self.dec_pub = self.create_publisher(EmsDecision, topics.TOPIC_DECISION, topics.QOS_COMMAND)
-        for cls, topic, handler, qos in (
-                (Odometry, topics.TOPIC_ODOM, self.on_odom, topics.QOS_STATE),
-                (BatteryState, topics.TOPIC_BATTERY, self.on_battery, topics.QOS_STATE),
-                (GensetState, topics.TOPIC_GENSET_STATE, self.on_genset, topics.QOS_STATE),
-                (SpeedProfile, topics.TOPIC_PROFILE, self.on_profile, topics.QOS_COMMAND),
-                (VelocityForecast, topics.TOPIC_FORECAST, self.on_forecast, topics.QOS_COMMAND)):
-            self.subscribe(cls, topic, handler, qos)
+        q_state, q_cmd = topics.QOS_STATE, topics.QOS_COMMAND
+        for cls, topic, attr, from_msg, what, qos in (
+            (Odometry, topics.TOPIC_ODOM, "odom", convert.odom_from_msg, "odometry", q_state),
+            (BatteryState, topics.TOPIC_BATTERY, "battery", convert.battery_from_msg, "battery", q_state),
+            (GensetState, topics.TOPIC_GENSET_STATE, "genset", convert.genset_state_from_msg, "genset state", q_state),
+            (SpeedProfile, topics.TOPIC_PROFILE, "profile", convert.speed_profile_from_msg, "speed profile", q_cmd)):
+            self.subscribe(cls, topic, self.keeper(attr, from_msg, what), qos)
+        self.subscribe(VelocityForecast, topics.TOPIC_FORECAST, self.on_forecast, q_cmd)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "waiting for inputs")
 
@@ -108,29 +100,14 @@ class EmsNode(GraphNode):
         if old is not None and new < old - TOL:
             raise InputError(f"{what} stamp {new:.3f} s is before the previous {old:.3f} s")
 
-    def on_odom(self, msg: Odometry) -> None:
-        sample = convert.odom_from_msg(msg)
-        self._newer(None if self.odom is None else self.odom.t_s, sample.t_s, "odometry")
-        self.odom = sample
-        self.try_decide()
-
-    def on_battery(self, msg: BatteryState) -> None:
-        sample = convert.battery_from_msg(msg)
-        self._newer(None if self.battery is None else self.battery.t_s, sample.t_s, "battery")
-        self.battery = sample
-        self.try_decide()
-
-    def on_genset(self, msg: GensetState) -> None:
-        sample = convert.genset_state_from_msg(msg)
-        self._newer(None if self.genset is None else self.genset.t_s, sample.t_s, "genset state")
-        self.genset = sample
-        self.try_decide()
-
-    def on_profile(self, msg: SpeedProfile) -> None:
-        sample = convert.speed_profile_from_msg(msg)
-        self._newer(None if self.profile is None else self.profile.t_s, sample.t_s, "speed profile")
-        self.profile = sample
-        self.try_decide()
+    def keeper(self, attr: str, from_msg: Callable[[Any], Any], what: str) -> Callable[[Any], None]:
+        """A subscription callback that keeps the latest sample (stamps must not go back) and tries to decide."""
+        def keep(msg: Any) -> None:
+            sample, old = from_msg(msg), getattr(self, attr)
+            self._newer(None if old is None else old.t_s, sample.t_s, what)
+            setattr(self, attr, sample)
+            self.try_decide()
+        return keep
 
     def on_forecast(self, msg: VelocityForecast) -> None:
         try:
@@ -190,16 +167,16 @@ class EmsNode(GraphNode):
         level = DiagnosticStatus.OK if decision.mode == Mode.MPC else DiagnosticStatus.WARN
         self.set_status(level, f"{decision.mode.name}" + (f": {decision.reason}" if decision.reason else ""))
 
-    def controller_inputs(self, t_s: float) -> ControllerInputs:
+    def controller_inputs(self, t_s: float) -> ctl.ControllerInputs:
         """The latest samples as the core controller's inputs."""
         o, b, g, f, pv = self.odom, self.battery, self.genset, self.forecast, self.profile
-        return ControllerInputs(
+        return ctl.ControllerInputs(
             t_s,
-            None if o is None else OdometryInput(o.t_s, o.v_mps, o.yaw_rate_radps),
-            None if b is None else BatteryInput(b.t_s, b.soc, b.p_batt_w),
-            None if g is None else GensetInput(g.t_s, g.engine_speed_rpm, g.genset_power_w),
-            None if f is None else ForecastInput(f.t_s, f.v_mps, f.predictor),
-            None if pv is None else ProfilePlan(pv.t_s, pv.profile, pv.road),
+            None if o is None else ctl.OdometryInput(o.t_s, o.v_mps, o.yaw_rate_radps),
+            None if b is None else ctl.BatteryInput(b.t_s, b.soc, b.p_batt_w),
+            None if g is None else ctl.GensetInput(g.t_s, g.engine_speed_rpm, g.genset_power_w),
+            None if f is None else ctl.ForecastInput(f.t_s, f.v_mps, f.predictor),
+            None if pv is None else ctl.ProfilePlan(pv.t_s, pv.profile, pv.road),
             self.forecast_error,
         )
 
