@@ -18,11 +18,13 @@ from tracked_ems.ems.controller import (
     plan_horizon_steps,
 )
 from tracked_ems.ems.forecast import RoadEstimate, demand_forecast_w, estimate_road
+from tracked_ems.ems.mpc import load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
 from tracked_ems.ems.supervisor import SupervisorParams
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import load_powertrain
+from tracked_ems.prediction.params import load_predictor_params
 
 PT = load_powertrain()
 VEHICLE = PT.params.vehicle
@@ -161,3 +163,6 @@ def test_a_slow_solve_is_flagged_only_when_asked(flag: bool) -> None:
 
 def test_plan_horizon_covers_the_predictor_and_the_mpc() -> None:
     assert plan_horizon_steps(10, 5) == 10 and plan_horizon_steps(3, 8) == 8
+    configured = plan_horizon_steps()
+    assert configured == max(load_predictor_params().horizon_steps, load_mpc_params().horizon_steps)
+    assert plan_horizon_steps(mpc_horizon_steps=configured + 7) == configured + 7

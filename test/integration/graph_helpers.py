@@ -74,14 +74,13 @@ def read_trace(path: Path) -> dict[str, np.ndarray]:
 
 def offline_reference(scenario: str, predictor: str, steps: int, seed: int = 0) -> Any:
     """``run_mpc`` on the first ``steps`` steps of the drive: what the graph must reproduce."""
-    from tracked_ems.ems.mpc import load_mpc_params
+    from tracked_ems.ems.controller import plan_horizon_steps
     from tracked_ems.model.powertrain import load_powertrain
-    from tracked_ems.prediction.params import load_predictor_params
     from tracked_ems.sim.drive import drive_scenario
     from tracked_ems.sim.scenario import load_scenario
     from tracked_ems.sim.strategies import run_mpc
 
-    horizon = max(load_predictor_params().horizon_steps, load_mpc_params().horizon_steps)
+    horizon = plan_horizon_steps()
     drive = drive_scenario(load_scenario(scenario), horizon_steps=horizon, seed=seed)
     n = min(steps, drive.n_steps)
     cut = replace(drive, t_s=drive.t_s[:n + 1], v_mps=drive.v_mps[:n + 1], s_m=drive.s_m[:n + 1],

@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from tracked_ems.cli.common import write_json
-    from tracked_ems.planning import load_planner_params, path_geometry, plan_speed
+    from tracked_ems.planning import load_planner_params, path_geometry
+    from tracked_ems.planning.whole_path import plan_whole_path, whole_path
     from tracked_ems.sim.scenario import PathScenario, load_scenario
 
     params = load_planner_params(Path(args.config) if args.config else None)
@@ -68,29 +69,15 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     geometry = path_geometry(scenario.x_m, scenario.y_m, noise_m=params.path_noise_m,
                              min_segment_m=params.min_segment_m)
-    s, kappa = geometry.s_m, geometry.curvature_1pm
-    v_cap = None if scenario.v_max_mps is None else geometry.per_point(scenario.v_max_mps, "v_max_mps")
-    stop_here = np.maximum.reduceat(scenario.stop_s, geometry.input_index) > 0.0
-    x, y = geometry.x_m, geometry.y_m
-    if geometry.closed:  # one lap: back to the first point
-        s, kappa = np.append(s, geometry.length_m), np.append(kappa, kappa[0])
-        x, y = np.append(x, x[0]), np.append(y, y[0])
-        stop_here = np.append(stop_here, stop_here[0])
-        if v_cap is not None:
-            v_cap = np.append(v_cap, v_cap[0])
-    if stop_here[1:].any():
-        v_cap = np.where(stop_here, 0.0, np.inf if v_cap is None else v_cap)
-        v_cap[0] = np.inf
-        v_cap = np.minimum(v_cap, params.v_max_mps)
-    stop_at = float(s[-1]) if (not geometry.closed or args.stop_at_end) else None
-    profile = plan_speed(s, kappa, params, v0_mps=args.v0, a0_mps2=args.a0, v_max_mps=v_cap, stop_at_s_m=stop_at)
+    path = whole_path(geometry, params.v_max_mps, scenario.v_max_mps, scenario.stop_s)
+    profile = plan_whole_path(path, params, v0_mps=args.v0, a0_mps2=args.a0, stop_at_end=args.stop_at_end)
     wall = time.perf_counter() - started
     n = profile.n_points
     write_json(args.json, {
-        "path": str(args.path), "closed": geometry.closed, "length_m": float(s[-1]),
+        "path": str(args.path), "closed": geometry.closed, "length_m": float(path.s_m[-1]),
         "s_m": profile.s_m, "v_mps": profile.v_mps, "a_mps2": profile.a_mps2, "t_s": profile.t_s,
         "curvature_1pm": profile.curvature_1pm, "v_limit_mps": profile.v_limit_mps,
-        "x_m": x[:n], "y_m": y[:n],
+        "x_m": path.x_m[:n], "y_m": path.y_m[:n],
         "limits": params.limits, "jerk_limit": params.jerk_limit,
         "converged": profile.converged, "iterations": profile.iterations,
         "initial_speed_feasible": profile.initial_speed_feasible, "message": profile.message,

@@ -35,9 +35,9 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from tracked_ems.cli.common import write_json
-    from tracked_ems.ems.mpc import load_mpc_params
+    from tracked_ems.ems.controller import plan_horizon_steps
     from tracked_ems.model.powertrain import load_powertrain
-    from tracked_ems.prediction.params import PREDICTOR_NAMES, load_predictor_params
+    from tracked_ems.prediction.params import PREDICTOR_NAMES
     from tracked_ems.sim.drive import drive_scenario
     from tracked_ems.sim.report import write_trace_csv
     from tracked_ems.sim.scenario import load_scenario
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--horizon must be >= {dt_s} s, got {args.horizon}")
         horizon_steps = int(math.ceil(args.horizon / dt_s))
     scenario = load_scenario(args.scenario)
-    plan_steps = max(load_predictor_params().horizon_steps, horizon_steps or load_mpc_params().horizon_steps)
+    plan_steps = plan_horizon_steps(mpc_horizon_steps=horizon_steps)
     drive = drive_scenario(scenario, dt_s=dt_s, horizon_steps=plan_steps, seed=args.seed)
     result = run_strategy(drive, args.strategy, load_powertrain(), args.predictor, horizon_steps, args.cost)
     summary = result.summary()

@@ -33,6 +33,7 @@ from tracked_ems.ems.forecast import (
     road_preview,
     step_distance_m,
 )
+from tracked_ems.ems.mpc import load_mpc_params
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, Strategy
 from tracked_ems.ems.supervisor import (
     Directive,
@@ -45,14 +46,20 @@ from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.planning.speed_planner import SpeedProfile
+from tracked_ems.prediction.params import load_predictor_params
 
 FloatArray = NDArray[np.float64]
 
 STAMP_TOLERANCE_S = 1e-6  # stamps are ns integers; sums of float periods land within this
 
 
-def plan_horizon_steps(predictor_steps: int, mpc_horizon_steps: int) -> int:
-    """Steps of plan a closed loop needs: the predictor's input and the MPC horizon beyond it."""
+def plan_horizon_steps(predictor_steps: int | None = None, mpc_horizon_steps: int | None = None) -> int:
+    """Steps of plan a closed loop needs: the predictor's input (H_p) and the MPC horizon beyond it
+    (the controller fills the horizon past H_p from the plan). None: as configured."""
+    if predictor_steps is None:
+        predictor_steps = load_predictor_params().horizon_steps
+    if mpc_horizon_steps is None:
+        mpc_horizon_steps = load_mpc_params().horizon_steps
     return max(predictor_steps, mpc_horizon_steps)
 
 

@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from tracked_ems.model.genset import generator_power_w  # noqa: E402
 from tracked_ems.model.powertrain import Powertrain  # noqa: E402
 from tracked_ems.sim.closed_loop import RunResult  # noqa: E402
 
@@ -36,7 +37,7 @@ def plot_operating_points(runs: Mapping[str, RunResult], powertrain: Powertrain,
     n = np.linspace(fuel.speed_rpm[0], powertrain.params.limits.engine_speed_max_rpm, 120)
     t = np.linspace(1.0, float(fuel.torque_nm[-1]), 120)
     nn, tt = np.meshgrid(n, t)
-    power_kw = nn * tt * np.pi / 30 / 1000
+    power_kw = generator_power_w(nn, tt, 1.0) / 1000  # efficiency 1: the engine's shaft power
     bsfc = powertrain.genset.fuel_rate_gps(nn, tt) / power_kw * 3600.0
     bsfc = np.where(tt <= powertrain.maps.engine_max_torque_nm(nn), bsfc, np.nan)
     names = list(runs)

@@ -14,9 +14,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
+from tracked_ems.ems.controller import plan_horizon_steps
 from tracked_ems.ems.mpc import MpcParams, load_mpc_params
 from tracked_ems.model.powertrain import Powertrain
-from tracked_ems.prediction.params import load_predictor_params
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.drive import Drive, drive_scenario
 from tracked_ems.sim.scenario import Scenario
@@ -74,7 +74,7 @@ def score_scenario(scenario: Scenario, powertrain: Powertrain, seed: int = 0,
     longer plans do not change how the vehicle moves.
     """
     params = mpc_params if mpc_params is not None else load_mpc_params()
-    steps = max(load_predictor_params().horizon_steps, params.horizon_steps, plan_steps)
+    steps = max(plan_horizon_steps(mpc_horizon_steps=params.horizon_steps), plan_steps)
     drive = drive_scenario(scenario, horizon_steps=steps, seed=seed)
     say = progress if progress is not None else (lambda _message: None)
     runs: dict[str, RunResult] = {}

@@ -29,13 +29,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2
 
 from tracked_ems.cli.graph_report import charge_value_of_config, run_summary, write_run
-from tracked_ems.ems.mpc import load_mpc_params
+from tracked_ems.ems.controller import plan_horizon_steps
 from tracked_ems.ems.strategy import Mode
 from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.planning.resample import planned_speeds_mps
-from tracked_ems.prediction.params import load_predictor_params
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
@@ -58,7 +57,7 @@ class PlantSimNode(GraphNode):
         scenario = load_scenario(p.scenario)
         self.scenario_name = scenario.name
         pt = self.powertrain = load_powertrain()
-        self.horizon = p.horizon_steps or max(load_predictor_params().horizon_steps, load_mpc_params().horizon_steps)
+        self.horizon = p.horizon_steps or plan_horizon_steps()
         self.driver: PathDriver | TraceDriver
         if isinstance(scenario, PathScenario):
             self.driver = PathDriver(scenario, seed=p.seed, laps=p.laps, dt_s=p.dt_s, horizon_steps=self.horizon)
