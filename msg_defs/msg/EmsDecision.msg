@@ -14,6 +14,9 @@ uint8 MODE_FALLBACK_RULE=1
 uint8 MODE_BEST_EFFORT=2
 uint8 MODE_HOLD=3
 uint8 MODE_SAFE_IDLE=4
+uint8 MODE_RULE=5
+uint8 MODE_ECMS=6
+uint8 MODE_GLOBAL_DP=7
 
 uint8 mode
 string mode_reason

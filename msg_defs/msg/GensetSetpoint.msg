@@ -16,6 +16,12 @@ uint8 MODE_FALLBACK_RULE=1
 uint8 MODE_BEST_EFFORT=2
 uint8 MODE_HOLD=3
 uint8 MODE_SAFE_IDLE=4
+# Offline strategies (simulate / evaluate traces; the EMS node does not command them):
+# MODE_RULE: the power-following rule as the chosen strategy; MODE_ECMS: ECMS;
+# MODE_GLOBAL_DP: global dynamic programming over the whole known drive.
+uint8 MODE_RULE=5
+uint8 MODE_ECMS=6
+uint8 MODE_GLOBAL_DP=7
 
 # commanded engine (= generator) shaft speed [rpm]
 float64 engine_speed_rpm

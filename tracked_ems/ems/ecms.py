@@ -39,5 +39,5 @@ class Ecms:
         if not np.isfinite(cost[best]):
             return best_effort(genset, inputs.engine_speed_rpm, dt_s, "no feasible power level")
         target = float(self.engine.power_grid_w[best])
-        return Decision(genset.setpoint_for_power(inputs.engine_speed_rpm, target, dt_s), Mode.MPC, target,
+        return Decision(genset.setpoint_for_power(inputs.engine_speed_rpm, target, dt_s), Mode.ECMS, target,
                         cost_fuel_g=float(self.fuel_g[best]))

@@ -118,7 +118,7 @@ class GlobalDp:
             )
         return Decision(
             GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm),
-            Mode.MPC,
+            Mode.GLOBAL_DP,
             choice.p_gen_w,
             cost_fuel_g=choice.fuel_g,
         )

@@ -42,4 +42,4 @@ class PowerFollowingRule:
         target = rule_power_target_w(p_req, inputs.soc, self.genset.params.limits.soc_target,
                                      self.params.soc_gain_w, self.genset.power_max_w)
         setpoint = self.genset.setpoint_for_power(inputs.engine_speed_rpm, target, dt_s)
-        return Decision(setpoint, Mode.FALLBACK_RULE, target)
+        return Decision(setpoint, Mode.RULE, target)

@@ -16,13 +16,20 @@ FloatArray = NDArray[np.float64]
 
 
 class Mode(IntEnum):
-    """Why a setpoint is what it is (same values as tracked_ems_msgs/GensetSetpoint MODE_*)."""
+    """Why a setpoint is what it is (same values as tracked_ems_msgs/GensetSetpoint MODE_*).
+
+    MPC .. SAFE_IDLE are what the EMS on the vehicle commands; RULE, ECMS and GLOBAL_DP name the
+    other strategies scored offline (the rule as the chosen strategy, not as the MPC's fallback).
+    """
 
     MPC = 0
     FALLBACK_RULE = 1
     BEST_EFFORT = 2
     HOLD = 3
     SAFE_IDLE = 4
+    RULE = 5
+    ECMS = 6
+    GLOBAL_DP = 7
 
 
 @dataclass(frozen=True)

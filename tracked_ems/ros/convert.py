@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2, PointField
 
+from tracked_ems.ems.controller import STAMP_TOLERANCE_S as STAMP_TOLERANCE_S  # one home: the control step
 from tracked_ems.ems.forecast import Road
 from tracked_ems.ems.strategy import Decision, Mode
 from tracked_ems.errors import InputError
@@ -47,8 +48,6 @@ from tracked_ems.planning.speed_planner import SpeedProfile as CoreProfile
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
 FloatArray = NDArray[np.float64]
-
-STAMP_TOLERANCE_S = 1e-6  # stamps are ns integers; sums of float periods land within this
 
 
 # ------------------------------------------------------------------ helpers
