@@ -19,6 +19,7 @@ from msg_samples import (
 )
 
 from tracked_ems.bags import typestore as ts_mod
+from tracked_ems.ems.strategy import Mode
 
 pytestmark = pytest.mark.replay
 
@@ -137,12 +138,10 @@ def test_mode_constants_agree_between_setpoint_and_decision() -> None:
     setpoint = store.types[typename("GensetSetpoint")]
     decision = store.types[typename("EmsDecision")]
     names = [n for n in dir(setpoint) if n.startswith("MODE_")]
-    assert sorted(names) == sorted(
-        ["MODE_MPC", "MODE_FALLBACK_RULE", "MODE_BEST_EFFORT", "MODE_HOLD", "MODE_SAFE_IDLE"]
-    )
+    assert sorted(names) == sorted(f"MODE_{m.name}" for m in Mode)
     live = rclpy_class(typename("GensetSetpoint"))
     for n in names:
-        assert getattr(setpoint, n) == getattr(decision, n) == getattr(live, n)
+        assert getattr(setpoint, n) == getattr(decision, n) == getattr(live, n) == Mode[n.removeprefix("MODE_")]
 
 
 def test_msg_dir_override_and_missing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
