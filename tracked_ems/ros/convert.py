@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2, PointField
 
+from tracked_ems.ems.controller import STAMP_TOLERANCE_S as STAMP_TOLERANCE_S  # one home: the control step
 from tracked_ems.ems.forecast import RoadPoints
 from tracked_ems.ems.strategy import Decision, Mode
 from tracked_ems.errors import InputError
@@ -52,7 +53,6 @@ if TYPE_CHECKING:  # only the type: importing sim costs every node ~2 s of start
 
 FloatArray = NDArray[np.float64]
 
-STAMP_TOLERANCE_S = 1e-6  # stamps are ns integers; sums of float periods land within this
 MODE_VALUES = frozenset(mode.value for mode in Mode)  # what a message's mode field may hold
 
 

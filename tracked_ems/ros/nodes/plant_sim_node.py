@@ -20,10 +20,9 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from tracked_ems.cli.graph_report import charge_value_of_config, run_summary, write_run
-from tracked_ems.ems.mpc import load_mpc_params
+from tracked_ems.ems.controller import plan_horizon_steps
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import load_powertrain
-from tracked_ems.prediction.params import load_predictor_params
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
@@ -43,7 +42,7 @@ class PlantSimNode(GraphNode):
         super().__init__("plant_sim")
         params = self.params = self.parameters(PlantSimParams, load_plant_sim_params(), PLANT_SIM_SPECS)
         scenario = load_scenario(params.scenario)
-        horizon = params.horizon_steps or max(load_predictor_params().horizon_steps, load_mpc_params().horizon_steps)
+        horizon = params.horizon_steps or plan_horizon_steps()
         self.vehicle = LockstepVehicle(scenario, load_powertrain(), params.dt_s, horizon, params.seed, params.laps,
                                        params.follow_planner)
         self.wait = StepWait(LockstepTiming(params.dt_s, params.rate, params.startup_wait_s, params.step_timeout_s,
