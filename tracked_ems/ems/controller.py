@@ -24,6 +24,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.ems.envelope import SetpointEnvelope
 from tracked_ems.ems.forecast import (
     RoadEstimate,
     RoadPoints,
@@ -191,6 +192,9 @@ class EmsController:
         self.road = RoadEstimate(powertrain.params.vehicle.rolling_resistance, 0.0)
         self._previous: tuple[float, float] | None = None  # (stamp, speed) of the last controlled step
         self._used_plan: Plan | None = None  # the plan whose road gave the last preview
+        self.envelope = SetpointEnvelope(powertrain.genset)
+        self._last_command: tuple[float, float] | None = None  # (stamp, engine speed) of the last setpoint
+        self.clamped_steps = 0  # setpoints the envelope had to change
 
     def use(self, strategy: Strategy, rule: Strategy, horizon_steps: int) -> None:
         """New controllers (parameters changed); the estimates carry over."""
@@ -213,7 +217,24 @@ class EmsController:
         if not math.isfinite(power):  # hold / safe idle: the power at the commanded point
             sp = decision.setpoint
             power = float(self.powertrain.genset.electric_power_w(sp.engine_speed_rpm, sp.generator_torque_nm))
+        decision, power = self._inside_envelope(decision, power, t_s)
         return ControllerOutput(decision, p_req, power, over)
+
+    def _inside_envelope(self, decision: Decision, power_w: float, t_s: float) -> tuple[Decision, float]:
+        """The one place setpoints leave the EMS: clamped into the genset's envelope, rate-limited
+        from the last command (whatever made it and whatever the inputs were), flagged in the reason."""
+        last_rpm, elapsed_s = None, self.dt_s
+        if self._last_command is not None:
+            last_t, last_rpm = self._last_command
+            elapsed_s = max(t_s - last_t, 0.0) if t_s >= last_t else self.dt_s  # time went back: one period
+        result = self.envelope.enforce(decision.setpoint, power_w, last_rpm, elapsed_s)
+        self._last_command = (t_s, result.setpoint.engine_speed_rpm)
+        if not result.clamped:
+            return decision, power_w
+        self.clamped_steps += 1
+        self.supervisor.replace_last(decision.setpoint, result.setpoint)
+        reason = "; ".join(r for r in (decision.reason, result.note) if r)
+        return replace(decision, setpoint=result.setpoint, reason=reason), result.genset_power_w
 
     def _control(self, inputs: ControllerInputs, directive: Directive) -> tuple[Decision, FloatArray]:
         """The strategy or the rule on the current state (fresh: the supervisor checked its age)."""

@@ -176,6 +176,14 @@ class Supervisor:
         self.last_safe = decision.setpoint
         return self._commanded(decision, now_s), over
 
+    def replace_last(self, made: GensetSetpoint, commanded: GensetSetpoint) -> None:
+        """The setpoint ``made`` was commanded as ``commanded`` (clamped into the envelope): hold and
+        ramp from what was really sent."""
+        if self.last_command == made:
+            self.last_command = commanded
+        if self.last_safe == made:
+            self.last_safe = commanded
+
     def _commanded(self, decision: Decision, now_s: float) -> Decision:
         self.last_command, self.last_command_t_s = decision.setpoint, now_s
         return decision
