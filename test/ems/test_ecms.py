@@ -45,7 +45,7 @@ def test_choice_minimises_the_equivalent_cost(factor: float, soc: float, p_req_w
     ecms = Ecms(PT, factor, VALUE, GRID)
     decision = ecms.decide(EmsInputs(0.0, soc, 2000.0, np.array([p_req_w])), 1.0)
     power, fuel = brute_force_power_w(ecms, soc, p_req_w)
-    assert decision.mode == Mode.MPC
+    assert decision.mode == Mode.ECMS
     assert decision.p_gen_target_w == pytest.approx(power)
     assert decision.cost_fuel_g == pytest.approx(fuel)
 

@@ -40,7 +40,7 @@ def test_rule_follows_power_within_the_genset_limits(p_req_w: float, soc: float,
     decision = RULE.decide(EmsInputs(0.0, soc, speed_rpm, np.array([p_req_w, 0.0])), 1.0)
     expected = min(max(p_req_w + GAIN_W * (LIM.soc_target - soc), 0.0), GS.power_max_w)
     assert decision.p_gen_target_w == pytest.approx(expected)
-    assert decision.mode == Mode.FALLBACK_RULE
+    assert decision.mode == Mode.RULE
     end = decision.setpoint.engine_speed_rpm
     assert abs(end - speed_rpm) <= LIM.engine_speed_rate_max_rpm_per_s + 1e-9
     assert LIM.engine_speed_min_rpm - 1e-9 <= end <= LIM.engine_speed_max_rpm + 1e-9
