@@ -22,22 +22,24 @@ import math
 from dataclasses import dataclass
 
 from tracked_ems.errors import InputError
+from tracked_ems.params import check_ranges, param
 
 
 @dataclass(frozen=True)
 class StampPolicy:
-    future_tolerance_s: float = 5.0  # a stamp further ahead of the node's clock is refused
-    backward_tolerance_s: float = 1e-6  # stamps are ns integers; float sums of periods land within this
-    reanchor_after: int = 3  # consecutive, advancing refused stamps that make the stream's new time
-    error_after_s: float = 5.0  # refusing a stream this long (by the node's clock) is an error
+    """Every node's stamp checks (ROS parameters ``stamps.*`` of each node)."""
+
+    future_tolerance_s: float = param(5.0, unit="s", lo=0.0, hi=1e6,
+                                      description="a stamp further ahead of the node's clock is refused")
+    backward_tolerance_s: float = param(1e-6, unit="s", lo=0.0, hi=60.0,
+                                        description="a stamp further before the stream's last one is refused")
+    reanchor_after: int = param(3, unit="", lo=1, hi=1000,
+                                description="refused, advancing stamps in a row that become the stream's time")
+    error_after_s: float = param(5.0, unit="s", lo=0.0, hi=1e6,
+                                 description="refusing every message of a stream this long is an ERROR")
 
     def __post_init__(self) -> None:
-        for name in ("future_tolerance_s", "backward_tolerance_s", "error_after_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise InputError(f"stamp policy {name} must be finite and >= 0, got {value!r}")
-        if self.reanchor_after < 1:
-            raise InputError(f"stamp policy reanchor_after must be >= 1, got {self.reanchor_after}")
+        check_ranges(self, "stamps")
 
 
 class StampGate:

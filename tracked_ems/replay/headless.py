@@ -70,8 +70,12 @@ class HeadlessGraph:
             for sub in node.subscriptions:
                 self.routes.setdefault(sub.topic_name, []).append(sub.callback)
 
-    def feed(self, topic: str, msg: Any) -> None:
-        """Deliver ``msg`` on ``topic`` and everything it causes, first in first out."""
+    def feed(self, topic: str, msg: Any, time_ns: int | None = None) -> None:
+        """Deliver ``msg`` on ``topic`` and everything it causes, first in first out. ``time_ns``
+        (the bag's log time) is the nodes' clock meanwhile, as /clock would be live: a stamp far ahead
+        of it is refused as on the vehicle."""
+        if time_ns is not None:
+            self.set_time(time_ns)
         self.queue.append((topic, msg))
         while self.queue:
             name, item = self.queue.popleft()
@@ -86,6 +90,17 @@ class HeadlessGraph:
                 if key.startswith(("warnings.", "errors")):
                     out[f"{node.get_name()}.{key}"] = n
         return out
+
+    def set_time(self, time_ns: int) -> None:
+        """Every node's clock reads ``time_ns`` (sim time, as the live graph's /clock sets it)."""
+        from rclpy.time import Time
+
+        now = Time(nanoseconds=max(int(time_ns), 0))
+        for node in self.nodes:
+            clock = node.get_clock()
+            if not clock.ros_time_is_active:
+                clock._set_ros_time_is_active(True)  # what rclpy's TimeSource does for use_sim_time
+            clock.set_ros_time_override(now)
 
     def close(self) -> None:
         from rclpy.utilities import try_shutdown

@@ -145,7 +145,7 @@ def replay_bag(
 
         loop_started = time.perf_counter()
         for raw in reader.raw_messages(inputs):
-            graph.feed(raw.topic, deserialize_message(raw.data, classes[raw.topic]))
+            graph.feed(raw.topic, deserialize_message(raw.data, classes[raw.topic]), raw.time_ns)
             counts[raw.topic] += 1
         loop_wall = time.perf_counter() - loop_started
         setpoints, decisions = first_per_stamp(

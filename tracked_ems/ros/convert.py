@@ -286,6 +286,8 @@ def battery_from_msg(msg: Any) -> BatterySample:
     if not (math.isfinite(soc) and 0.0 <= soc <= 1.0):
         raise InputError(f"battery.percentage (SOC) is {soc}, must be in [0, 1]")
     voltage, current = float(msg.voltage), float(msg.current)
+    if math.isinf(voltage) or math.isinf(current):  # NaN means "not measured" (REP-145); inf is no reading
+        raise InputError(f"battery voltage {voltage} V, current {current} A: infinite")
     power = -voltage * current if math.isfinite(voltage) and math.isfinite(current) and voltage > 0.0 else None
     return BatterySample(stamp_to_s(msg.header.stamp), soc, power)
 

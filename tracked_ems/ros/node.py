@@ -15,7 +15,7 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import FrameType
 from typing import Any, TypeVar
 
@@ -39,6 +39,7 @@ from tracked_ems.errors import InputError
 from tracked_ems.ros import topics
 from tracked_ems.ros.convert import diagnostic_status
 from tracked_ems.ros.parameters import DataclassParameters, ParamSpec
+from tracked_ems.streams import StampGate, StampPolicy
 
 T = TypeVar("T")
 
@@ -65,9 +66,12 @@ class GraphNode(Node):
         self._diag_timer = self.wall_timer(diagnostics_period_s, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._parameters_set)
+        self.stamp_policy = self.parameters(StampPolicy, StampPolicy(), None, "stamps.")
+        self._gates: dict[str, StampGate] = {}
 
     # ---------------------------------------------------------------- parameters
-    def parameters(self, cls: type[T], defaults: T, specs: dict[str, ParamSpec], prefix: str = "") -> T:
+    def parameters(self, cls: type[T], defaults: T, specs: Mapping[str, ParamSpec] | None = None,
+                   prefix: str = "") -> T:
         """Declare ``cls``'s fields as parameters (defaults from config) and return the validated value."""
         group = DataclassParameters(self, cls, defaults, specs, prefix)
         self.groups.append(group)
@@ -89,10 +93,28 @@ class GraphNode(Node):
         for group in self.groups:
             if any(group.owns(name) for name in names):
                 group.value = group.build({})
-                self.apply_parameters(group)
+                if group.cls is StampPolicy:  # the base's own group
+                    self.stamp_policy = group.value
+                else:
+                    self.apply_parameters(group)
 
     def apply_parameters(self, group: DataclassParameters[Any]) -> None:
         """Rebuild what depends on ``group.value`` (a node overrides this)."""
+
+    # ---------------------------------------------------------------- input stamps
+    def clock_s(self) -> float | None:
+        """This node's clock (sim or wall time) in s; None before a sim clock has started."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        return now if now > 0.0 else None
+
+    def check_stamp(self, stream: str, stamp_s: float) -> None:
+        """Refuse (InputError) a stamp ahead of this node's clock or behind the stream's last one; a
+        refused stamp never becomes the stream's reference (tracked_ems.streams)."""
+        gate = self._gates.get(stream)
+        if gate is None:
+            gate = self._gates[stream] = StampGate(stream, self.stamp_policy)
+        gate.policy = self.stamp_policy
+        gate.check(stamp_s, self.clock_s())
 
     # ---------------------------------------------------------------- output
     def publish(self, publisher: Publisher, msg: Any) -> None:
@@ -168,8 +190,13 @@ class GraphNode(Node):
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         values = {**self.diagnostic_values(), **self.counters}
-        msg.status = [diagnostic_status(f"tracked_ems/{self.get_name()}", "tracked_ems", self.status_level,
-                                        self.status_message, values)]
+        level, message = self.status_level, self.status_message
+        now = self.clock_s()
+        refusing = [gate.status(now) for gate in self._gates.values() if gate.refusing(now)]
+        if refusing:  # a stream whose every message is refused: the node is blind to it
+            level, message = DiagnosticStatus.ERROR, "; ".join(refusing)
+            self.warn("refusing", f"input refused for a while: {message}")
+        msg.status = [diagnostic_status(f"tracked_ems/{self.get_name()}", "tracked_ems", level, message, values)]
         self.publish(self._diag_pub, msg)
 
     def set_status(self, level: bytes, message: str) -> None:

@@ -26,10 +26,12 @@ from tracked_ems.config import load_params
 from tracked_ems.ems import controller as ctl
 from tracked_ems.ems.dp import DpGrid, load_dp_grid
 from tracked_ems.ems.mpc import Mpc, MpcParams, load_mpc_params
+from tracked_ems.ems.plausibility import PlausibilityLimits, SocTracker, check_genset, check_odometry
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
 from tracked_ems.ems.strategy import Mode
 from tracked_ems.ems.supervisor import SupervisorParams, load_supervisor_params
 from tracked_ems.errors import InputError
+from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
@@ -73,12 +75,17 @@ class EmsNode(GraphNode):
         self.set_pub = self.create_publisher(GensetSetpoint, topics.TOPIC_SETPOINT, topics.QOS_COMMAND)
         self.dec_pub = self.create_publisher(EmsDecision, topics.TOPIC_DECISION, topics.QOS_COMMAND)
         q_state, q_cmd = topics.QOS_STATE, topics.QOS_COMMAND
-        for cls, topic, attr, from_msg, what, qos in (
-            (Odometry, topics.TOPIC_ODOM, "odom", convert.odom_from_msg, "odometry", q_state),
-            (BatteryState, topics.TOPIC_BATTERY, "battery", convert.battery_from_msg, "battery", q_state),
-            (GensetState, topics.TOPIC_GENSET_STATE, "genset", convert.genset_state_from_msg, "genset state", q_state),
-            (SpeedProfile, topics.TOPIC_PROFILE, "profile", convert.speed_profile_from_msg, "speed profile", q_cmd)):
-            self.subscribe(cls, topic, self.keeper(attr, from_msg, what), qos)
+        limits = PlausibilityLimits.from_powertrain(self.powertrain, V_MAX_MPS)
+        soc = SocTracker(limits)
+        for cls, topic, attr, from_msg, plausible, qos in (
+            (Odometry, topics.TOPIC_ODOM, "odom", convert.odom_from_msg,
+             lambda o: check_odometry(o.v_mps, o.yaw_rate_radps, limits), q_state),
+            (BatteryState, topics.TOPIC_BATTERY, "battery", convert.battery_from_msg,
+             lambda b: soc.check(b.t_s, b.soc, b.p_batt_w), q_state),
+            (GensetState, topics.TOPIC_GENSET_STATE, "genset", convert.genset_state_from_msg,
+             lambda g: check_genset(g.engine_speed_rpm, g.genset_power_w, limits), q_state),
+            (SpeedProfile, topics.TOPIC_PROFILE, "profile", convert.speed_profile_from_msg, lambda _p: None, q_cmd)):
+            self.subscribe(cls, topic, self.keeper(topic, attr, from_msg, plausible), qos)
         self.subscribe(VelocityForecast, topics.TOPIC_FORECAST, self.on_forecast, q_cmd)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "waiting for inputs")
@@ -96,15 +103,14 @@ class EmsNode(GraphNode):
         self.controller.use(*self.strategies(), self.mpc_params.horizon_steps)
 
     # ---------------------------------------------------------------- inputs
-    def _newer(self, old: float | None, new: float, what: str) -> None:
-        if old is not None and new < old - TOL:
-            raise InputError(f"{what} stamp {new:.3f} s is before the previous {old:.3f} s")
-
-    def keeper(self, attr: str, from_msg: Callable[[Any], Any], what: str) -> Callable[[Any], None]:
-        """A subscription callback that keeps the latest sample (stamps must not go back) and tries to decide."""
+    def keeper(self, topic: str, attr: str, from_msg: Callable[[Any], Any],
+               plausible: Callable[[Any], None]) -> Callable[[Any], None]:
+        """A subscription callback that keeps the latest good sample and tries to decide. A bad stamp
+        or an implausible value is refused (InputError: warned about); the last good sample stays."""
         def keep(msg: Any) -> None:
-            sample, old = from_msg(msg), getattr(self, attr)
-            self._newer(None if old is None else old.t_s, sample.t_s, what)
+            sample = from_msg(msg)
+            self.check_stamp(topic, sample.t_s)
+            plausible(sample)
             setattr(self, attr, sample)
             self.try_decide()
         return keep
@@ -114,7 +120,7 @@ class EmsNode(GraphNode):
             sample = convert.forecast_from_msg(msg)
             if abs(sample.dt_s - self.dt) > TOL:
                 raise InputError(f"forecast dt_s {sample.dt_s} s != control period {self.dt} s")
-            self._newer(None if self.forecast is None else self.forecast.t_s, sample.t_s, "forecast")
+            self.check_stamp(topics.TOPIC_FORECAST, sample.t_s)
         except InputError as exc:
             self.forecast_error = str(exc)
             raise

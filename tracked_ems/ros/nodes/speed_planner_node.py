@@ -62,7 +62,9 @@ class SpeedPlannerNode(GraphNode):
         self.planner, self.geometry = None, None
 
     def on_path(self, msg: Path) -> None:
-        self.path, self.geometry, self.planner, self.s_near = convert.path_from_msg(msg), None, None, None
+        path = convert.path_from_msg(msg)
+        self.check_stamp(topics.TOPIC_PATH, path.t_s)
+        self.path, self.geometry, self.planner, self.s_near = path, None, None, None
         self.count("paths")
 
     def _attributes(self) -> convert.PathAttributes | None:
@@ -90,14 +92,15 @@ class SpeedPlannerNode(GraphNode):
 
     def on_odom(self, msg: Odometry) -> None:
         odom = convert.odom_from_msg(msg)
+        self.check_stamp(topics.TOPIC_ODOM, odom.t_s)
         if self.previous is not None:
             last_t, _, last_msg = self.previous
             if abs(odom.t_s - last_t) <= convert.STAMP_TOLERANCE_S:
                 self.publish(self.pub, last_msg)  # the same sample again: a late subscriber may need the plan
                 return
-            if odom.t_s < last_t:
-                raise InputError(f"odometry stamp {odom.t_s:.3f} s is before the last plan's {last_t:.3f} s")
-            if odom.t_s < last_t + 1.0 / self.params.rate_hz - convert.STAMP_TOLERANCE_S:
+            if odom.t_s < last_t:  # the stream re-anchored behind a refused outlier: plan afresh
+                self.previous = None
+            elif odom.t_s < last_t + 1.0 / self.params.rate_hz - convert.STAMP_TOLERANCE_S:
                 return
         if self.path is None:
             self.warn("no path", "odometry but no local path yet: not planning")

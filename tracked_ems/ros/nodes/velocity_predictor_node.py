@@ -19,7 +19,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 
-from tracked_ems.errors import InputError
 from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PredictorParams, load_predictor_params
@@ -75,12 +74,13 @@ class VelocityPredictorNode(GraphNode):
 
     def on_odom(self, msg: Odometry) -> None:
         odom = convert.odom_from_msg(msg)
+        self.check_stamp(topics.TOPIC_ODOM, odom.t_s)
         tolerance_s = convert.STAMP_TOLERANCE_S
         if self.history:
             last_t = self.history[-1][0]
-            if odom.t_s < last_t - tolerance_s:
-                raise InputError(f"odometry stamp {odom.t_s:.3f} s is before the last sample's {last_t:.3f} s")
-            if odom.t_s < last_t + self.params.dt_s - tolerance_s:
+            if odom.t_s < last_t - tolerance_s:  # the stream re-anchored behind a refused outlier
+                self.history.clear()
+            elif odom.t_s < last_t + self.params.dt_s - tolerance_s:
                 if self.last is not None and abs(self.last[0] - odom.t_s) <= tolerance_s:
                     self.publish(self.pub, self.last[1])  # the same sample again: resend its forecast
                 return
@@ -90,8 +90,7 @@ class VelocityPredictorNode(GraphNode):
 
     def on_profile(self, msg: SpeedProfile) -> None:
         sample = convert.speed_profile_from_msg(msg)
-        if self.profile is not None and sample.t_s < self.profile.t_s - convert.STAMP_TOLERANCE_S:
-            raise InputError(f"speed profile stamp {sample.t_s:.3f} s is before the last {self.profile.t_s:.3f} s")
+        self.check_stamp(topics.TOPIC_PROFILE, sample.t_s)
         self.profile, self.profile_seen = sample, True
         self.try_forecast()
 
