@@ -35,16 +35,7 @@ from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
-from tracked_ems.ros.parameters import (
-    DP_GRID_SPECS,
-    MPC_SPECS,
-    RULE_SPECS,
-    SUPERVISOR_SPECS,
-    TIMING_SPECS,
-    DataclassParameters,
-    NodeTiming,
-    load_ems_timing,
-)
+from tracked_ems.ros.parameters import DataclassParameters, NodeTiming, load_ems_timing
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
 WATCHDOG_PERIOD_S = 0.02
@@ -55,12 +46,11 @@ class EmsNode(GraphNode):
     def __init__(self) -> None:
         super().__init__("ems")
         self.powertrain = load_powertrain()
-        self.mpc_params = self.parameters(MpcParams, load_mpc_params(), MPC_SPECS, "mpc.")
-        self.rule_params = self.parameters(RuleParams, load_params(RuleParams, "ems", section="rule"), RULE_SPECS,
-                                           "rule.")
-        self.grid = self.parameters(DpGrid, load_dp_grid(), DP_GRID_SPECS, "dp_grid.")
-        self.sup_params = self.parameters(SupervisorParams, load_supervisor_params(), SUPERVISOR_SPECS, "supervisor.")
-        self.timing = self.parameters(NodeTiming, load_ems_timing(), TIMING_SPECS, "node.")
+        self.mpc_params = self.parameters(MpcParams, load_mpc_params(), prefix="mpc.")
+        self.rule_params = self.parameters(RuleParams, load_params(RuleParams, "ems", section="rule"), prefix="rule.")
+        self.grid = self.parameters(DpGrid, load_dp_grid(), prefix="dp_grid.")
+        self.sup_params = self.parameters(SupervisorParams, load_supervisor_params(), prefix="supervisor.")
+        self.timing = self.parameters(NodeTiming, load_ems_timing(), prefix="node.")
         self.dt = self.sup_params.control_period_s
         self.controller = ctl.EmsController(self.powertrain, *self.strategies(), self.sup_params,
                                             self.mpc_params.horizon_steps)

@@ -33,14 +33,14 @@ from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.speed_planner import SpeedProfile
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
-from tracked_ems.ros.parameters import PLANNER_SPECS, DataclassParameters
+from tracked_ems.ros.parameters import DataclassParameters
 from tracked_ems_msgs.msg import SpeedProfile as SpeedProfileMsg
 
 
 class SpeedPlannerNode(GraphNode):
     def __init__(self) -> None:
         super().__init__("speed_planner")
-        self.params = self.parameters(PlannerParams, load_planner_params(), PLANNER_SPECS)
+        self.params = self.parameters(PlannerParams, load_planner_params())
         self.path: convert.PathSample | None = None
         self.attributes: convert.PathAttributes | None = None
         self.geometry: PathGeometry | None = None

@@ -26,8 +26,6 @@ from tracked_ems.prediction.registry import load_predictor
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import (
-    PREDICTOR_SPECS,
-    TIMING_SPECS,
     DataclassParameters,
     NodeTiming,
     load_node_timing,
@@ -41,8 +39,8 @@ TORCH_THREADS = 1
 class VelocityPredictorNode(GraphNode):
     def __init__(self) -> None:
         super().__init__("velocity_predictor")
-        self.params = self.parameters(PredictorParams, load_predictor_params(), PREDICTOR_SPECS)
-        self.timing = self.parameters(NodeTiming, load_node_timing("velocity_predictor"), TIMING_SPECS, prefix="node.")
+        self.params = self.parameters(PredictorParams, load_predictor_params())
+        self.timing = self.parameters(NodeTiming, load_node_timing("velocity_predictor"), prefix="node.")
         self.predictor: Predictor = self._load()
         self.history: deque[tuple[float, float]] = deque(maxlen=self.params.history_steps)
         self.profile: convert.ProfileSample | None = None
