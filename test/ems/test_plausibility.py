@@ -29,12 +29,12 @@ def test_absurd_genset_readings_are_refused(limits: PlausibilityLimits) -> None:
 
 
 def test_reversing_and_pivot_turns_are_plausible_500_kmh_is_not(limits: PlausibilityLimits) -> None:
-    check_odometry(-3.0, 0.0, limits)
-    check_odometry(0.0, 1.5, limits)
+    check_odometry(-3.0, 0.0, limits.v_max_mps)
+    check_odometry(0.0, 1.5, limits.v_max_mps)
     with pytest.raises(InputError, match="speed"):
-        check_odometry(139.0, 0.0, limits)
+        check_odometry(139.0, 0.0, limits.v_max_mps)
     with pytest.raises(InputError, match="yaw rate"):
-        check_odometry(1.0, 100.0, limits)
+        check_odometry(1.0, 100.0, limits.v_max_mps)
 
 
 def test_an_soc_jump_is_refused_and_the_last_good_one_stays(limits: PlausibilityLimits) -> None:

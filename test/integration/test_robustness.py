@@ -111,7 +111,7 @@ def bad_messages(now_s: float) -> dict[str, list[Any]]:
                             stamped(convert.path_msg([0.0, math.nan, 2.0], [0.0, 0.0, 0.0], now_s, INJECTED))],
         topics.TOPIC_SPEED_LIMITS: [stamped(convert.path_attributes_msg(
             convert.PathAttributes(now_s, v_max_mps=np.array([1.0, -1.0])), INJECTED)), stamped(short_cloud)],
-        topics.TOPIC_ODOM: [odom(v=math.nan), odom(v=-2.0), odom(x=math.inf), odom(t=1.0)],
+        topics.TOPIC_ODOM: [odom(v=math.nan), odom(v=500.0), odom(x=math.inf), odom(t=1.0)],
         topics.TOPIC_BATTERY: [battery(1.5), battery(math.nan), battery(0.5, t=1.0)],
         topics.TOPIC_GENSET_STATE: [genset(math.nan), genset(-100.0)],
         topics.TOPIC_PROFILE: [profile(v_mps=[1.0, math.nan, 2.0]), profile(v_mps=[1.0, -1.0, 2.0]),

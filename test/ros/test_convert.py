@@ -99,11 +99,27 @@ def test_odometry_round_trip():
     assert sample.yaw_rad == pytest.approx(0.3)
 
 
-@pytest.mark.parametrize(("v", "yaw_rate", "match"), [(math.nan, 0.0, "speed"), (-0.5, 0.0, "speed"),
+@pytest.mark.parametrize(("v", "yaw_rate", "match"), [(math.nan, 0.0, "speed"), (math.inf, 0.0, "speed"),
                                                       (1.0, math.inf, "yaw rate")])
 def test_bad_odometry_is_rejected(v: float, yaw_rate: float, match: str):
     with pytest.raises(ValueError, match=match):
         convert.odom_from_msg(convert.odom_msg(0.0, 0.0, 0.0, 0.0, v, yaw_rate, "map", "base_link"))
+
+
+def test_reversing_and_pivot_turns_are_valid_odometry():
+    reversing = convert.odom_from_msg(convert.odom_msg(0.0, 0.0, 0.0, 0.0, -1.5, 0.0, "map", "base_link"))
+    assert reversing.v_mps == -1.5 and reversing.speed_mps == 1.5 and reversing.reversing
+    pivot = convert.odom_from_msg(convert.odom_msg(0.0, 0.0, 0.0, 0.0, 0.0, 1.2, "map", "base_link"))
+    assert pivot.speed_mps == 0.0 and pivot.yaw_rate_radps == 1.2 and not pivot.reversing
+
+
+def test_infinite_battery_current_is_rejected_nan_is_unknown():
+    msg = convert.battery_msg(2.0, 0.7, 650.0, 32500.0, 96.0)
+    msg.current = math.nan
+    assert convert.battery_from_msg(msg).p_batt_w is None
+    msg.current = math.inf
+    with pytest.raises(ValueError, match="infinite"):
+        convert.battery_from_msg(msg)
 
 
 def test_battery_power_from_voltage_and_current():

@@ -68,8 +68,9 @@ def plan_horizon_steps(predictor_steps: int | None = None, mpc_horizon_steps: in
 @dataclass(frozen=True)
 class OdometryInput:
     t_s: float
-    v_mps: float
+    v_mps: float  # the speed's magnitude (eq. 13 needs no direction)
     yaw_rate_radps: float
+    reversing: bool = False  # flagged in the decision's reason: the plan and forecast assume forward motion
 
 
 @dataclass(frozen=True)
@@ -266,13 +267,20 @@ class EmsController:
             decision = self.strategy.decide(EmsInputs(t_s, battery.soc, genset.engine_speed_rpm, p_req), dt)
             if directive.reason and not decision.reason:
                 decision = replace(decision, reason=directive.reason)
-            return decision, p_req
+            return self._flag_reversing(decision, odom), p_req
         if plan is not None:
             p_req = demand_forecast_w(v_now, plan[:1], dt, self.road, vehicle, preview, s_now)
         else:  # no plan either: this step's demand as the last one's
             p_req = np.array([p_bus if p_bus is not None else 0.0])
         decision = self.rule.decide(EmsInputs(t_s, battery.soc, genset.engine_speed_rpm, p_req), dt)
-        return replace(decision, mode=Mode.FALLBACK_RULE, reason=directive.reason), p_req
+        return self._flag_reversing(replace(decision, mode=Mode.FALLBACK_RULE, reason=directive.reason), odom), p_req
+
+    @staticmethod
+    def _flag_reversing(decision: Decision, odom: OdometryInput) -> Decision:
+        if not odom.reversing:
+            return decision
+        note = "reversing: demand from the speed's magnitude, plan and forecast as if forward"
+        return replace(decision, reason="; ".join(r for r in (decision.reason, note) if r))
 
     def _plan_speeds_mps(self, plan: Plan | None, t_s: float) -> FloatArray | None:
         """The plan's speeds over the horizon, while it is not older than the forecast timeout."""

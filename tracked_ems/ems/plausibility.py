@@ -9,8 +9,8 @@ that jumps by a third in a second is:
 - engine speed within [0, engine_margin x engine_speed_max_rpm] (a governed engine overshoots its
   maximum by a few percent at most); genset power within
   [-margin x power_max, margin x power_max] (a slowing shaft may feed the generator briefly);
-- speed magnitude <= margin x v_max (reversing is valid: the sign is the direction), yaw rate
-  magnitude <= ``yaw_rate_max_radps`` (a pivot turn stays well below one turn per second);
+- speed magnitude <= SPEED_MARGIN x v_max (reversing is valid: the sign is the direction), yaw rate
+  magnitude <= YAW_RATE_MAX_RADPS (a pivot turn stays well below one turn per second);
 - battery power within margin x its limits; an SOC step from the last accepted reading no larger
   than what the battery's power limit moves in that time, times the margin, plus ``soc_jump_allowed``
   (a BMS re-estimating its SOC). When a reading is refused for a step, ``reanchor_after`` readings
@@ -25,13 +25,15 @@ from dataclasses import dataclass
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
 
+SPEED_MARGIN = 1.5  # odometry faster than this times the vehicle's top speed is no reading
+YAW_RATE_MAX_RADPS = 2.0 * math.pi  # a pivot turn stays well below one turn per second
+
 
 @dataclass(frozen=True)
 class PlausibilityLimits:
     engine_speed_max_rpm: float
     genset_power_max_w: float
     v_max_mps: float
-    yaw_rate_max_radps: float
     battery_power_max_w: float
     soc_rate_max_per_s: float
     soc_jump_allowed: float = 0.02
@@ -39,7 +41,7 @@ class PlausibilityLimits:
 
     @classmethod
     def from_powertrain(cls, powertrain: Powertrain, v_max_mps: float, margin: float = 1.5,
-                        engine_margin: float = 1.1, yaw_rate_max_radps: float = 2.0 * math.pi) -> PlausibilityLimits:
+                        engine_margin: float = 1.1) -> PlausibilityLimits:
         """Bounds from the model: ``margin`` times each physical limit (``engine_margin`` for the speed)."""
         if not (margin >= 1.0 and engine_margin >= 1.0 and v_max_mps > 0.0):
             raise InputError(f"plausibility: need margin >= 1 and v_max_mps > 0, got {margin}, {v_max_mps}")
@@ -49,8 +51,7 @@ class PlausibilityLimits:
         soc_rate = p_batt_max / (voc_min * battery.capacity_as)  # I = P / V at the lowest OCV
         return cls(engine_speed_max_rpm=engine_margin * params.limits.engine_speed_max_rpm,
                    genset_power_max_w=margin * powertrain.genset.power_max_w,
-                   v_max_mps=margin * v_max_mps, yaw_rate_max_radps=yaw_rate_max_radps,
-                   battery_power_max_w=margin * p_batt_max, soc_rate_max_per_s=margin * soc_rate)
+                   v_max_mps=v_max_mps, battery_power_max_w=margin * p_batt_max, soc_rate_max_per_s=margin * soc_rate)
 
 
 def _bounded(value: float, lo: float, hi: float, what: str) -> None:
@@ -63,9 +64,12 @@ def check_genset(engine_speed_rpm: float, genset_power_w: float, limits: Plausib
     _bounded(genset_power_w, -limits.genset_power_max_w, limits.genset_power_max_w, "genset_state.genset_power_w")
 
 
-def check_odometry(v_mps: float, yaw_rate_radps: float, limits: PlausibilityLimits) -> None:
-    _bounded(v_mps, -limits.v_max_mps, limits.v_max_mps, "odom.twist.linear.x (speed)")
-    _bounded(yaw_rate_radps, -limits.yaw_rate_max_radps, limits.yaw_rate_max_radps, "odom.twist.angular.z (yaw rate)")
+def check_odometry(v_mps: float, yaw_rate_radps: float, v_max_mps: float) -> None:
+    """Speed (either sign: reversing is valid) within SPEED_MARGIN x the top speed ``v_max_mps``, yaw rate
+    within YAW_RATE_MAX_RADPS."""
+    v_limit = SPEED_MARGIN * v_max_mps
+    _bounded(v_mps, -v_limit, v_limit, "odom.twist.linear.x (speed)")
+    _bounded(yaw_rate_radps, -YAW_RATE_MAX_RADPS, YAW_RATE_MAX_RADPS, "odom.twist.angular.z (yaw rate)")
 
 
 class SocTracker:

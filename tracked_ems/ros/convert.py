@@ -228,8 +228,17 @@ class OdomSample:
     x_m: float
     y_m: float
     yaw_rad: float
-    v_mps: float
+    v_mps: float  # signed: negative while the vehicle reverses
     yaw_rate_radps: float
+
+    @property
+    def speed_mps(self) -> float:
+        """The speed's magnitude: what the demand (eq. 13), the planner and the predictor use."""
+        return abs(self.v_mps)
+
+    @property
+    def reversing(self) -> bool:
+        return self.v_mps < 0.0
 
 
 def odom_msg(t_s: float, x_m: float, y_m: float, yaw_rad: float, v_mps: float, yaw_rate_radps: float,
@@ -252,7 +261,7 @@ def odom_from_msg(msg: Any) -> OdomSample:
         _finite(pose.position.y, "odom.pose.position.y"),
         yaw_from_quaternion(_finite(pose.orientation.z, "odom.orientation.z"),
                             _finite(pose.orientation.w, "odom.orientation.w")),
-        _finite(twist.linear.x, "odom.twist.linear.x (speed)", non_negative=True),
+        _finite(twist.linear.x, "odom.twist.linear.x (speed)"),  # < 0: reversing, valid
         _finite(twist.angular.z, "odom.twist.angular.z (yaw rate)"),
     )
 

@@ -69,7 +69,7 @@ class EmsNode(GraphNode):
         soc = SocTracker(limits)
         for cls, topic, attr, from_msg, plausible, qos in (
             (Odometry, topics.TOPIC_ODOM, "odom", convert.odom_from_msg,
-             lambda o: check_odometry(o.v_mps, o.yaw_rate_radps, limits), q_state),
+             lambda o: check_odometry(o.v_mps, o.yaw_rate_radps, V_MAX_MPS), q_state),
             (BatteryState, topics.TOPIC_BATTERY, "battery", convert.battery_from_msg,
              lambda b: soc.check(b.t_s, b.soc, b.p_batt_w), q_state),
             (GensetState, topics.TOPIC_GENSET_STATE, "genset", convert.genset_state_from_msg,
@@ -168,7 +168,7 @@ class EmsNode(GraphNode):
         o, b, g, f, pv = self.odom, self.battery, self.genset, self.forecast, self.profile
         return ctl.ControllerInputs(
             t_s,
-            None if o is None else ctl.OdometryInput(o.t_s, o.v_mps, o.yaw_rate_radps),
+            None if o is None else ctl.OdometryInput(o.t_s, o.speed_mps, o.yaw_rate_radps, o.reversing),
             None if b is None else ctl.BatteryInput(b.t_s, b.soc, b.p_batt_w),
             None if g is None else ctl.GensetInput(g.t_s, g.engine_speed_rpm, g.genset_power_w),
             None if f is None else ctl.ForecastInput(f.t_s, f.v_mps, f.predictor),

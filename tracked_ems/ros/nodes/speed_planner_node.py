@@ -19,7 +19,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import PointCloud2
 
+from tracked_ems.ems.plausibility import check_odometry
 from tracked_ems.errors import InputError
+from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.planning.curvature import PathGeometry, arc_length_on_path_m, local_path_geometry
 from tracked_ems.planning.local_planner import (
     LocalPlanner,
@@ -93,6 +95,7 @@ class SpeedPlannerNode(GraphNode):
     def on_odom(self, msg: Odometry) -> None:
         odom = convert.odom_from_msg(msg)
         self.check_stamp(topics.TOPIC_ODOM, odom.t_s)
+        check_odometry(odom.v_mps, odom.yaw_rate_radps, V_MAX_MPS)
         if self.previous is not None:
             last_t, _, last_msg = self.previous
             if abs(odom.t_s - last_t) <= convert.STAMP_TOLERANCE_S:
@@ -112,20 +115,20 @@ class SpeedPlannerNode(GraphNode):
         s_now = arc_length_on_path_m(odom.x_m, odom.y_m, geometry.x_m, geometry.y_m, geometry.s_m, self.s_near)
         params = self.params
         if past_path_end(geometry, s_now, params.min_segment_m):
-            profile = braking_profile(odom.v_mps, params.d_max_mps2, params.dt_s)
+            profile = braking_profile(odom.speed_mps, params.d_max_mps2, params.dt_s)
             out = convert.speed_profile_msg(profile, odom.t_s, self.path.frame_id, 0.0, 0.0, dt_s=params.dt_s)
             self.previous, self.s_near = (odom.t_s, profile, out), s_now
             self.publish(self.pub, out)
             self.count("past_end_braking")
             return
         a_now = 0.0
-        if self.previous is not None and odom.v_mps > 0.0:
+        if self.previous is not None and odom.speed_mps > 0.0:
             a_now = stitched_acceleration_mps2(self.previous[1], odom.t_s - self.previous[0], params.dt_s)
         try:
-            profile = planner.plan_from(s_now, odom.v_mps, a_now)
+            profile = planner.plan_from(s_now, odom.speed_mps, a_now)
         except InputError as exc:
             self.warn("replan", f"plan from a = {a_now:.3f} m/s^2 failed ({exc}); replanning from a = 0")
-            profile = planner.plan_from(s_now, odom.v_mps, 0.0)
+            profile = planner.plan_from(s_now, odom.speed_mps, 0.0)
         if self.path.depart_t_s > odom.t_s + convert.STAMP_TOLERANCE_S:
             profile = delayed(profile, self.path.depart_t_s - odom.t_s)
         attributes = self._attributes()

@@ -19,6 +19,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 
+from tracked_ems.ems.plausibility import check_odometry
+from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PredictorParams, load_predictor_params
@@ -73,6 +75,7 @@ class VelocityPredictorNode(GraphNode):
     def on_odom(self, msg: Odometry) -> None:
         odom = convert.odom_from_msg(msg)
         self.check_stamp(topics.TOPIC_ODOM, odom.t_s)
+        check_odometry(odom.v_mps, odom.yaw_rate_radps, V_MAX_MPS)
         tolerance_s = convert.STAMP_TOLERANCE_S
         if self.history:
             last_t = self.history[-1][0]
@@ -82,7 +85,7 @@ class VelocityPredictorNode(GraphNode):
                 if self.last is not None and abs(self.last[0] - odom.t_s) <= tolerance_s:
                     self.publish(self.pub, self.last[1])  # the same sample again: resend its forecast
                 return
-        self.history.append((odom.t_s, odom.v_mps))
+        self.history.append((odom.t_s, odom.speed_mps))
         self.pending = (odom.t_s, time.monotonic())
         self.try_forecast()
 
