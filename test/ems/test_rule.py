@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tracked_ems.ems.envelope import POWER_TOLERANCE_W
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams, rule_power_target_w
 from tracked_ems.ems.strategy import EmsInputs, Mode
 from tracked_ems.model.powertrain import load_powertrain
@@ -45,7 +46,7 @@ def test_rule_follows_power_within_the_genset_limits(p_req_w: float, soc: float,
     assert abs(end - speed_rpm) <= LIM.engine_speed_rate_max_rpm_per_s + 1e-9
     assert LIM.engine_speed_min_rpm - 1e-9 <= end <= LIM.engine_speed_max_rpm + 1e-9
     step = GS.step(speed_rpm, end, decision.setpoint.generator_torque_nm, 1.0)
-    assert 0.0 <= step.p_gen_w <= GS.power_max_w * (1 + 1e-6)  # the torque-for-power lookup is gridded
+    assert 0.0 <= step.p_gen_w <= GS.power_max_w + POWER_TOLERANCE_W  # the model's torque-for-power inverse error
 
 
 @pytest.mark.parametrize("p_req_w", [10e3, 30e3, 0.8 * GS.power_max_w])
