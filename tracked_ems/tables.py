@@ -22,6 +22,11 @@ from tracked_ems.errors import InputError
 
 FloatArray = NDArray[np.float64]
 
+# What one table may hold: a bound checked while reading, so a huge file is refused at its
+# first excess row instead of filling memory (callers that size work pass a lower ``max_rows``).
+MAX_ROWS = 1_000_000
+MAX_COLUMNS = 1_000
+
 
 @dataclass(frozen=True)
 class Table(Mapping[str, FloatArray]):
@@ -80,8 +85,9 @@ class Table(Mapping[str, FloatArray]):
         return out
 
 
-def read_table(path: str | Path) -> Table:
-    """Read a CSV table (see the module docstring for what is accepted)."""
+def read_table(path: str | Path, max_rows: int = MAX_ROWS) -> Table:
+    """Read a CSV table (see the module docstring for what is accepted); more than ``max_rows``
+    data rows or ``MAX_COLUMNS`` columns is an error."""
     file = Path(path)
     header: list[str] | None = None
     rows: list[list[str]] = []
@@ -94,18 +100,25 @@ def read_table(path: str | Path) -> Table:
                 if not any(row) or row[0].startswith("#"):
                     continue
                 if header is None:
+                    if len(row) > MAX_COLUMNS:
+                        raise InputError(f"{file}, line {reader.line_num}: {len(row)} columns, more than "
+                                         f"{MAX_COLUMNS}")
                     header = row
                     continue
                 if len(row) != len(header):
                     raise InputError(
                         f"{file}, line {reader.line_num}: {len(row)} fields, the header has {len(header)}"
                     )
+                if len(rows) >= max_rows:
+                    raise InputError(f"{file}, line {reader.line_num}: more than {max_rows} rows")
                 rows.append(row)
                 lines.append(reader.line_num)
     except FileNotFoundError:
         raise InputError(f"{file}: file not found") from None
     except (UnicodeDecodeError, csv.Error) as exc:
         raise InputError(f"{file}: not a readable CSV ({exc})") from None
+    except IsADirectoryError:
+        raise InputError(f"{file}: is a directory, not a CSV file") from None
     except OSError as exc:
         raise InputError(f"{file}: cannot read ({exc.strerror})") from None
     if header is None:

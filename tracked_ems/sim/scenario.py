@@ -21,6 +21,16 @@ from tracked_ems.tables import Table, read_table
 
 FloatArray = NDArray[np.float64]
 
+# Bounds on what a scenario may ask for: everything downstream (the path smoothing, the plan, the
+# closed loop's steps, global DP's stages) is sized by these, so they are checked on loading.
+MAX_POINTS = 200_000  # path points or trace samples
+MAX_COORDINATE_M = 1e7  # |x|, |y| of a path point (a local frame; Earth's radius is 6.4e6 m)
+MAX_PATH_LENGTH_M = 100_000.0  # polyline length of a path, and of a route over laps
+MAX_DURATION_S = 86_400.0  # a speed trace's span; also the sum of a path's dwell times
+MAX_STOP_S = 3_600.0  # one dwell
+MAX_SPEED_MPS = 100.0  # a trace speed or a per-point speed limit
+MAX_GRADE_RAD = math.pi / 4  # |grade| (exclusive), path grade_rad and trace grade alike
+
 DEFAULT_SCENARIO = "default"
 BUNDLED_SCENARIOS = ("proving_ground", "stop_and_go")
 
@@ -73,7 +83,7 @@ def load_scenario(spec: str | Path) -> Scenario:
     if text == DEFAULT_SCENARIO:
         text = BUNDLED_SCENARIOS[0]
     path = bundled_scenario_path(text) if text in BUNDLED_SCENARIOS else Path(text)
-    table = read_table(path)
+    table = read_table(path, max_rows=MAX_POINTS)
     if "x_m" in table and "y_m" in table:
         return _path_scenario(path, table)
     if "time_s" in table and ("speed_m_s" in table or "speed_mps" in table):
@@ -88,21 +98,32 @@ def _path_scenario(path: Path, table: Table) -> PathScenario:
     y = table.column("y_m")
     if x.size < 2:
         raise InputError(f"{path}: a path needs at least 2 points, got {x.size}")
-    if np.all(np.hypot(np.diff(x), np.diff(y)) == 0.0):
+    far = np.maximum(np.abs(x), np.abs(y)) > MAX_COORDINATE_M
+    if far.any():
+        raise InputError(f"{path}, line {table.lines[int(np.argmax(far))]}: |x_m|, |y_m| must be <= "
+                         f"{MAX_COORDINATE_M:g} m")
+    segments = np.hypot(np.diff(x), np.diff(y))
+    if np.all(segments == 0.0):
         raise InputError(f"{path}: all path points are the same")
+    length = float(np.sum(segments))
+    if length > MAX_PATH_LENGTH_M:
+        raise InputError(f"{path}: path is {length / 1e3:.1f} km long, more than {MAX_PATH_LENGTH_M / 1e3:g} km")
     zeros = np.zeros_like(x)
     grade = table.column("grade_rad") if "grade_rad" in table else zeros
-    if np.any(np.abs(grade) >= math.pi / 4):
+    if np.any(np.abs(grade) >= MAX_GRADE_RAD):
         raise InputError(f"{path}: grade_rad must be within +-pi/4 (is it in degrees?)")
     rolling = table.column("rolling_resistance") if "rolling_resistance" in table else None
     if rolling is not None and np.any((rolling < 0) | (rolling > 1)):
         raise InputError(f"{path}: rolling_resistance must be in [0, 1]")
     v_max = table.column("v_max_mps") if "v_max_mps" in table else None
-    if v_max is not None and np.any(v_max < 0):
-        raise InputError(f"{path}: v_max_mps must be >= 0")
+    if v_max is not None and np.any((v_max < 0) | (v_max > MAX_SPEED_MPS)):
+        raise InputError(f"{path}: v_max_mps must be >= 0 and <= {MAX_SPEED_MPS:g} m/s")
     stop = table.column("stop_s") if "stop_s" in table else zeros
-    if np.any(stop < 0):
-        raise InputError(f"{path}: stop_s must be >= 0")
+    if np.any((stop < 0) | (stop > MAX_STOP_S)):
+        raise InputError(f"{path}: stop_s must be >= 0 and <= {MAX_STOP_S:g} s")
+    if float(np.sum(stop)) > MAX_DURATION_S:
+        raise InputError(f"{path}: the dwell times add up to {float(np.sum(stop)):.0f} s, more than "
+                         f"{MAX_DURATION_S:g} s")
     return PathScenario(path.stem, x, y, grade, rolling, v_max, stop, str(path))
 
 
@@ -115,7 +136,12 @@ def _trace_scenario(path: Path, table: Table) -> TraceScenario:
     if np.any(steps <= 0):
         line = table.lines[int(np.argmax(steps <= 0)) + 1]
         raise InputError(f"{path}, line {line}: time_s must increase strictly")
-    if np.any(speed < 0):
-        raise InputError(f"{path}: speed_m_s must be >= 0")
+    duration = float(time_s[-1] - time_s[0])
+    if duration > MAX_DURATION_S:
+        raise InputError(f"{path}: the trace spans {duration:.0f} s, more than {MAX_DURATION_S:g} s")
+    if np.any((speed < 0) | (speed > MAX_SPEED_MPS)):
+        raise InputError(f"{path}: speed_m_s must be >= 0 and <= {MAX_SPEED_MPS:g} m/s")
     grade = np.arctan(table.column("grade")) if "grade" in table else np.zeros_like(time_s)
+    if np.any(np.abs(grade) >= MAX_GRADE_RAD):
+        raise InputError(f"{path}: grade (rise over run) must be within +-1, i.e. +-45 deg (is it in percent?)")
     return TraceScenario(path.stem, time_s, speed, grade, str(path))
