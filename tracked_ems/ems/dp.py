@@ -35,6 +35,14 @@ IntArray = NDArray[np.int64]
 INFEASIBLE_COST = 1e9  # cost-to-go of states with no feasible control; finite so interpolation stays sane
 SOC_WINDOW_PENALTY_PER_SOC = 1e6  # g per unit SOC beyond the EMS window (~100x the fuel value of charge)
 STAGE_BLOCK = 128  # stages whose battery transitions are computed together in the backward pass
+# What one DP may take: memory for its arrays (``dp_memory_bytes``), and for a controller that
+# solves one every step, the time of a solve: its element operations (``dp_work_elements``) at
+# DP_ELEMENTS_PER_S. Measured here (2 shared cores): 1.4e8/s on the default grid, 2.8e7/s at
+# 7.6e7 elements (a ~1 s solve), 1.3e7/s with GB-size temporaries; so a grid refused for a 1 s
+# period would really take more than ~1.5 s.
+DP_MEMORY_BUDGET_BYTES = 2 * 1024**3
+DP_ELEMENTS_PER_S = 5e7
+_BYTES = 8  # float64 / int64
 
 
 @dataclass(frozen=True)
@@ -48,6 +56,49 @@ class DpGrid:
 
     def __post_init__(self) -> None:
         check_ranges(self, "dp_grid")
+
+
+def dp_speed_offsets(grid: DpGrid, powertrain: Powertrain, dt_s: float) -> int:
+    """Engine speed moves one step may make on the grid (as ``DpEngine`` counts them, with margin)."""
+    lim = powertrain.params.limits
+    step_rpm = (lim.engine_speed_max_rpm - lim.engine_speed_min_rpm) / (grid.speed_points - 1)
+    max_offset = int(np.floor(lim.engine_speed_rate_max_rpm_per_s * dt_s / step_rpm + 1e-9))
+    return int(min(2 * max_offset + 3, grid.speed_points + 2))
+
+
+def dp_memory_bytes(stages: int, soc_points: int, speed_points: int, power_points: int, offsets: int) -> int:
+    """Peak bytes of one DP solve: the cost-to-go (stages + 1) x SOC x speed, the transition tables and
+    their construction temporaries (speed x offsets x power, ~8 arrays), one stage's gather and sum
+    (SOC x speed x offsets x power, 2 arrays) and a block of battery steps (4 arrays)."""
+    values = (stages + 1) * soc_points * speed_points
+    transitions = 8 * speed_points * offsets * power_points
+    stage = 2 * soc_points * speed_points * offsets * power_points + soc_points * speed_points * power_points
+    battery = 4 * min(max(stages, 1), STAGE_BLOCK) * soc_points * power_points
+    return _BYTES * (values + transitions + stage + battery)
+
+
+def dp_work_elements(stages: int, soc_points: int, speed_points: int, power_points: int, offsets: int) -> int:
+    """Element operations of one backward pass: every stage visits SOC x speed x offsets x power."""
+    return stages * soc_points * speed_points * offsets * power_points
+
+
+def check_dp_size(where: str, stages: int, soc_points: int, grid: DpGrid, powertrain: Powertrain, dt_s: float,
+                  period_s: float | None = None, names: str = "") -> None:
+    """Refuse a DP whose arrays would not fit ``DP_MEMORY_BUDGET_BYTES`` or, with ``period_s`` (a
+    controller's step), whose solve could not finish within it; the message gives the estimate."""
+    offsets = dp_speed_offsets(grid, powertrain, dt_s)
+    sizes = (stages, soc_points, grid.speed_points, grid.power_points, offsets)
+    shape = (f"{stages} stages x {soc_points} SOC x {grid.speed_points} speed x {grid.power_points} power points"
+             + (f" ({names})" if names else ""))
+    need = dp_memory_bytes(*sizes)
+    if need > DP_MEMORY_BUDGET_BYTES:
+        raise InputError(f"{where}: {shape} ~ {need / 2**30:.1f} GiB, over the "
+                         f"{DP_MEMORY_BUDGET_BYTES / 2**30:g} GiB budget")
+    if period_s is not None:
+        solve_s = dp_work_elements(*sizes) / DP_ELEMENTS_PER_S
+        if solve_s > period_s:
+            raise InputError(f"{where}: {shape} ~ {solve_s:.1f} s per solve, longer than the {period_s:g} s "
+                             "control period")
 
 
 def load_dp_grid() -> DpGrid:
@@ -109,6 +160,7 @@ class DpEngine:
     def __init__(self, powertrain: Powertrain, grid: DpGrid, dt_s: float = 1.0) -> None:
         if not dt_s > 0:
             raise InputError(f"DP step dt_s must be > 0, got {dt_s}")
+        check_dp_size("dp_grid", 0, 1, grid, powertrain, dt_s, names="dp_grid.speed_points, dp_grid.power_points")
         lim = powertrain.params.limits
         self.powertrain = powertrain
         self.grid = grid

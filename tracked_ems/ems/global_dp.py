@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tracked_ems.config import load_params
-from tracked_ems.ems.dp import CostToGo, DpEngine, DpGrid, load_dp_grid
+from tracked_ems.ems.dp import CostToGo, DpEngine, DpGrid, check_dp_size, load_dp_grid
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
 from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint
@@ -79,8 +79,11 @@ class GlobalDp:
             raise InputError(
                 f"global DP: final SOC {soc_final} outside the window [{lim.soc_min}, {lim.soc_max}]"
             )
-        self.engine = DpEngine(powertrain, grid if grid is not None else load_dp_grid(), dt_s)
+        grid = grid if grid is not None else load_dp_grid()
         self.p_req_w = np.asarray(p_req_w, dtype=float)
+        check_dp_size("global DP", self.p_req_w.size, max(self.params.soc_points, self.params.coarse_soc_points) + 1,
+                      grid, powertrain, dt_s, names="scenario steps, global_dp.soc_points, dp_grid")
+        self.engine = DpEngine(powertrain, grid, dt_s)
         self.soc_final = soc_final
         started = time.perf_counter()
         soc0, speed0 = lim.soc_initial, lim.engine_speed_min_rpm

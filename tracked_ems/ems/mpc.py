@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tracked_ems.config import load_params
-from tracked_ems.ems.dp import DpEngine, DpGrid, StageCost, load_dp_grid
+from tracked_ems.ems.dp import DpEngine, DpGrid, StageCost, check_dp_size, load_dp_grid
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
 from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
 from tracked_ems.model.genset import GensetSetpoint
@@ -104,7 +104,10 @@ class Mpc:
                  dt_s: float = 1.0, rule_params: RuleParams | None = None, name: str = "mpc") -> None:
         self.powertrain = powertrain
         self.params = params if params is not None else load_mpc_params()
-        self.engine = DpEngine(powertrain, grid if grid is not None else load_dp_grid(), dt_s)
+        grid = grid if grid is not None else load_dp_grid()
+        check_dp_size(name, self.params.horizon_steps, self.params.soc_points, grid, powertrain, dt_s, period_s=dt_s,
+                      names="mpc.horizon_steps, mpc.soc_points, dp_grid.speed_points, dp_grid.power_points")
+        self.engine = DpEngine(powertrain, grid, dt_s)
         self.rule = PowerFollowingRule(powertrain.genset, rule_params)
         self.name = name
         lim = powertrain.params.limits
