@@ -40,7 +40,7 @@ from tracked_ems.sim.motion import (
     track_speed,
     traction_limit_mps2,
 )
-from tracked_ems.sim.scenario import PathScenario, Scenario, TraceScenario
+from tracked_ems.sim.scenario import MAX_PATH_LENGTH_M, PathScenario, Scenario, TraceScenario
 
 FloatArray = NDArray[np.float64]
 
@@ -152,6 +152,9 @@ class PathDriver:
         )
         if laps > 1 and not geometry.closed:
             raise InputError(f"{scenario.name}: laps={laps} needs a closed path (this one is open)")
+        if laps * geometry.length_m > MAX_PATH_LENGTH_M:
+            raise InputError(f"{scenario.name}: {laps} laps of {geometry.length_m / 1e3:.1f} km is more than "
+                             f"{MAX_PATH_LENGTH_M / 1e3:g} km")
         self.geometry = geometry
         self.laps = laps
         v_max = None if scenario.v_max_mps is None else geometry.per_point(scenario.v_max_mps, "v_max_mps")
@@ -211,6 +214,9 @@ class PathDriver:
         last_lap = state.s_m >= length * (self.laps - 1) - 1e-9
         planner = self.final_planner if last_lap else self.planner
         s_local = state.s_m - length * min(int(state.s_m // length), self.laps - 1)
+        if not self.geometry.closed:
+            # arriving at a stop on the last point may stop a little past the end of the path
+            s_local = min(s_local, length)
         clearance = None
         if state.stop_index > 0 and self.stops_m[state.stop_index - 1] > state.s_m:
             # stopped a little short of a stop already served: let the planner move on
