@@ -26,6 +26,13 @@ _CLOSE_FACTOR = 1.5
 _SPLINE_DEGREE = 5
 # Sub-samples per segment when integrating the spline's speed for arc length (Simpson's rule).
 _ARC_SUBSAMPLES = 4
+# FITPACK's smoothing fit costs more than linear time in the number of points (knots are added
+# and the whole system refitted); a path with more points than this is smoothed in windows of
+# this many points, each fitted with _WINDOW_OVERLAP points more on either side and used only in
+# its middle, so the work is linear in the path length (1e5 points: ~2 s instead of ~5 s and
+# growing as n^1.5). Paths up to this size are fitted in one piece, exactly as before.
+_WINDOW_POINTS = 4000
+_WINDOW_OVERLAP = 400
 
 
 @dataclass(frozen=True)
@@ -120,9 +127,61 @@ def path_geometry(x_m: ArrayLike, y_m: ArrayLike, closed: bool | None = None, no
     return _spline_geometry(x, y, index, x_all.size, False, noise_m)
 
 
+def _simpson_lengths(tck: object, u: FloatArray) -> FloatArray:
+    """Arc length of the spline over each interval of ``u``: Simpson's rule on |r'(u)| over sub-samples."""
+    fine = np.linspace(0.0, 1.0, 2 * _ARC_SUBSAMPLES + 1)
+    uu = (u[:-1, None] + np.diff(u)[:, None] * fine[None, :]).ravel()
+    fx, fy = splev(uu, tck, der=1)
+    g = np.hypot(fx, fy).reshape(-1, fine.size)
+    w = np.ones(fine.size)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    return np.asarray((g @ w) * np.diff(u) / (3.0 * (fine.size - 1)), dtype=np.float64)
+
+
+def _windowed_fit(xs: FloatArray, ys: FloatArray, first: int, stop: int,
+                  noise_m: float) -> tuple[list[FloatArray], FloatArray]:
+    """Open smoothing fits over windows of ``xs, ys``: position, 1st and 2nd derivative (px, py,
+    dx, dy, ddx, ddy) at points ``first .. stop-1`` and the arc length of the segments starting there
+    (those whose end point exists)."""
+    parts: list[list[FloatArray]] = [[] for _ in range(6)]
+    lengths: list[FloatArray] = []
+    for a in range(first, stop, _WINDOW_POINTS):
+        b = min(a + _WINDOW_POINTS, stop)
+        lo, hi = max(0, a - _WINDOW_OVERLAP), min(xs.size, b + _WINDOW_OVERLAP + 1)
+        wx, wy = xs[lo:hi], ys[lo:hi]
+        u = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(wx), np.diff(wy)))))
+        m = wx.size
+        tck, _ = splprep([wx, wy], u=u, s=2.0 * m * noise_m**2, k=min(_SPLINE_DEGREE, m - 1), quiet=1)
+        at = u[a - lo:b - lo]
+        for part, values in zip(parts, (*splev(at, tck), *splev(at, tck, der=1), *splev(at, tck, der=2))):
+            part.append(np.asarray(values, dtype=np.float64))
+        lengths.append(_simpson_lengths(tck, u[a - lo:min(b - lo + 1, m)]))
+    return [np.concatenate(part) for part in parts], np.concatenate(lengths)
+
+
+def _windowed_geometry(x: FloatArray, y: FloatArray, closed: bool, noise_m: float) -> tuple[
+        FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """px, py, dx, dy, ddx, ddy per point and the segment lengths (n of a loop, n - 1 open), by windows.
+
+    A closed loop is unrolled with ``_WINDOW_OVERLAP`` points of wrap-around on each side, so its
+    seam is smoothed like any other place."""
+    n = x.size
+    if not closed:
+        values, seg_len = _windowed_fit(x, y, 0, n, noise_m)
+        return (*values, seg_len)  # type: ignore[return-value]
+    pad = _WINDOW_OVERLAP
+    xs = np.concatenate((x[n - pad:], x, x[:pad + 1]))
+    ys = np.concatenate((y[n - pad:], y, y[:pad + 1]))
+    values, seg_len = _windowed_fit(xs, ys, pad, pad + n, noise_m)
+    return (*values, seg_len)  # type: ignore[return-value]
+
+
 def _spline_geometry(x: FloatArray, y: FloatArray, index: IntArray, n_input: int, closed: bool,
                      noise_m: float) -> PathGeometry:
     n = x.size
+    if n > _WINDOW_POINTS:
+        px, py, dx, dy, ddx, ddy, seg_len = _windowed_geometry(x, y, closed, noise_m)
+        return _geometry_from(px, py, dx, dy, ddx, ddy, seg_len, index, n_input, closed)
     if closed:
         xs, ys = np.append(x, x[0]), np.append(y, y[0])
     else:
@@ -140,18 +199,18 @@ def _spline_geometry(x: FloatArray, y: FloatArray, index: IntArray, n_input: int
         ddx, ddy = splev(u_eval, tck, der=2)
     else:
         ddx, ddy = np.zeros(n), np.zeros(n)
+    # Arc length of the spline: Simpson's rule on |r'(u)| over sub-samples of each chord interval.
+    return _geometry_from(px, py, dx, dy, ddx, ddy, _simpson_lengths(tck, u), index, n_input, closed)
+
+
+def _geometry_from(px: FloatArray, py: FloatArray, dx: FloatArray, dy: FloatArray, ddx: FloatArray,
+                   ddy: FloatArray, seg_len: FloatArray, index: IntArray, n_input: int,
+                   closed: bool) -> PathGeometry:
+    n = index.size
     speed = np.hypot(dx, dy)
     if np.any(speed <= 0.0):
         raise InputError("path: the smoothed path has a cusp (zero tangent); lower noise_m or check the points")
     curvature = (dx * ddy - dy * ddx) / speed**3
-    # Arc length of the spline: Simpson's rule on |r'(u)| over sub-samples of each chord interval.
-    fine = np.linspace(0.0, 1.0, 2 * _ARC_SUBSAMPLES + 1)
-    uu = (u[:-1, None] + np.diff(u)[:, None] * fine[None, :]).ravel()
-    fx, fy = splev(uu, tck, der=1)
-    g = np.hypot(fx, fy).reshape(-1, fine.size)
-    w = np.ones(fine.size)
-    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
-    seg_len = (g @ w) * np.diff(u) / (3.0 * (fine.size - 1))
     s_all = np.concatenate(([0.0], np.cumsum(seg_len)))
     s = s_all[:n]
     length = float(s_all[-1])
