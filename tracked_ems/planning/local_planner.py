@@ -144,7 +144,29 @@ def _refined(geometry: PathGeometry, spacing_m: float,
     period = geometry.length_m if geometry.closed else None
     kappa = np.interp(fine, s, geometry.curvature_1pm, period=period)
     cap = None if v_max is None else np.interp(fine, s, v_max, period=period)
+    if np.any(np.diff(fine) < _GRID_MIN_FRACTION * spacing_m):
+        return _thinned(fine, kappa, cap, _GRID_MIN_FRACTION * spacing_m)
     return fine, kappa, cap
+
+
+# The planner's grid is also no finer than this share of grid_spacing_m: eq. (3)'s jerk ramps are
+# built point by point, so a plan's cost grows with the square of the points per metre (a 0.1 m path:
+# ~50 ms a plan). Courses (>= 0.3 m between points at the default 1 m) never reach it.
+_GRID_MIN_FRACTION = 0.25
+
+
+def _thinned(s_m: FloatArray, kappa: FloatArray, cap: FloatArray | None,
+             min_step_m: float) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """One point per ``min_step_m`` of arc length (and the last), carrying the tightest limit of the
+    points it stands for: the largest |curvature| and the lowest cap (eq. 1 only gets stricter)."""
+    bucket = np.floor((s_m - s_m[0]) / min_step_m)
+    keep = np.flatnonzero(np.concatenate(([True], np.diff(bucket) > 0.0)))
+    if keep[-1] != s_m.size - 1:
+        keep = np.append(keep, s_m.size - 1)
+    k_hi, k_lo = np.maximum.reduceat(kappa, keep), np.minimum.reduceat(kappa, keep)
+    kappa_kept = np.where(k_hi >= -k_lo, k_hi, k_lo)
+    cap_kept = None if cap is None else np.minimum.reduceat(cap, keep)
+    return s_m[keep], np.asarray(kappa_kept, dtype=np.float64), cap_kept
 
 
 def _time_behind_s(distance_m: float, v_now_mps: float, a_now_mps2: float) -> float:
