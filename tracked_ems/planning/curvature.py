@@ -8,6 +8,7 @@ evaluated at the kept input points, so per-point attributes (speed limits, stops
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,14 @@ _ARC_SUBSAMPLES = 4
 # growing as n^1.5). Paths up to this size are fitted in one piece, exactly as before.
 _WINDOW_POINTS = 4000
 _WINDOW_OVERLAP = 400
+# A reversal of the path (out and back along itself): the directions over this many noise std either
+# side of a point differ by more than this angle. Real tracks and courses turn at most ~0.2 rad
+# between points; a hairpin of any real radius spreads its 180 deg over many.
+_CUSP_BASE_NOISE = 10.0
+_CUSP_BASE_MIN_M = 1.0  # and over at least this much: noise between close points is no reversal
+_CUSP_ANGLE_RAD = math.radians(150.0)
+# Path length a pivot turn at a reversal is counted over (its curvature: the heading change over it).
+_CUSP_TURN_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -123,8 +132,86 @@ def path_geometry(x_m: ArrayLike, y_m: ArrayLike, closed: bool | None = None, no
             index, x, y = index[:-1], x[:-1], y[:-1]
         if index.size < 3:
             raise InputError(f"path: a closed loop needs at least 3 distinct points, got {index.size}")
-        return _spline_geometry(x, y, index, x_all.size, True, noise_m)
-    return _spline_geometry(x, y, index, x_all.size, False, noise_m)
+    cusps = _cusp_indices(x, y, closed, noise_m)
+    if cusps.size:
+        return _geometry_with_cusps(x, y, index, x_all.size, closed, noise_m, cusps)
+    return _spline_geometry(x, y, index, x_all.size, closed, noise_m)
+
+
+def _cusp_indices(x: FloatArray, y: FloatArray, closed: bool, noise_m: float) -> IntArray:
+    """Points where the path reverses (a zero-width U-turn): the direction arriving over the last
+    ``_CUSP_BASE_NOISE`` x noise (at least 1 m, one segment) and the one leaving over as much ahead differ by
+    more than ``_CUSP_ANGLE_RAD``. A spline through such a point would smooth the turn away (an
+    out-and-back line has curvature 0); one point per reversal (the sharpest)."""
+    n = x.size
+    pad = n if closed else 0
+    xs = np.concatenate((x[n - pad:], x, x[:pad])) if closed else x
+    ys = np.concatenate((y[n - pad:], y, y[:pad])) if closed else y
+    chord = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(xs), np.diff(ys)))))
+    base = max(_CUSP_BASE_NOISE * noise_m, _CUSP_BASE_MIN_M)
+    i = np.arange(pad, pad + n)
+    ahead = np.maximum(np.searchsorted(chord, chord[i] + base, side="left"), i + 1)
+    behind = np.minimum(np.searchsorted(chord, chord[i] - base, side="right") - 1, i - 1)
+    ok = (ahead < xs.size) & (behind >= 0)
+    i, ahead, behind = i[ok], ahead[ok], behind[ok]
+    ax, ay = xs[i] - xs[behind], ys[i] - ys[behind]
+    bx, by = xs[ahead] - xs[i], ys[ahead] - ys[i]
+    cos = (ax * bx + ay * by) / np.maximum(np.hypot(ax, ay) * np.hypot(bx, by), 1e-300)
+    sharp = cos < math.cos(_CUSP_ANGLE_RAD)
+    if not sharp.any():
+        return np.zeros(0, dtype=np.intp)
+    idx, c = i[sharp] - pad, cos[sharp]
+    # one per run of neighbouring candidates: the sharpest
+    run = np.concatenate(([0], np.cumsum(np.diff(idx) > 1)))
+    order = np.lexsort((c, run))
+    first = np.concatenate(([True], np.diff(run[order]) > 0))
+    return np.asarray(np.sort(idx[order][first]), dtype=np.intp)
+
+
+def _geometry_with_cusps(x: FloatArray, y: FloatArray, index: IntArray, n_input: int, closed: bool,
+                         noise_m: float, cusps: IntArray) -> PathGeometry:
+    """Each stretch between reversals smoothed on its own; at a reversal the curvature of a pivot turn:
+    the heading change over at most ``_CUSP_TURN_M`` of path, so eq. (1) slows the vehicle to about
+    the curve floor there, as it turns around."""
+    n = x.size
+    order = np.roll(np.arange(n), -int(cusps[0])) if closed else np.arange(n)
+    if closed:
+        order = np.append(order, order[0])  # the loop opened at its first reversal
+    at = np.empty(n, dtype=np.intp)
+    at[order[:n]] = np.arange(n)  # position of each point in the driving order
+    cuts = sorted({0, order.size - 1, *(int(at[c]) for c in cusps)})
+    px_parts, py_parts, head_parts, kappa_parts, s_parts = [], [], [], [], []
+    s0 = 0.0
+    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
+        piece = order[a:b + 1]
+        g = _spline_geometry(x[piece], y[piece], np.arange(piece.size), piece.size, False, noise_m)
+        last = k == len(cuts) - 2
+        keep = slice(0, None if last else -1)  # a cut point is the start of the next stretch
+        px_parts.append(g.x_m[keep])
+        py_parts.append(g.y_m[keep])
+        head_parts.append(g.heading_rad[keep])
+        kappa_parts.append(g.curvature_1pm[keep])
+        s_parts.append(s0 + g.s_m[keep])
+        s0 += g.length_m
+    px, py, heading = np.concatenate(px_parts), np.concatenate(py_parts), np.concatenate(head_parts)
+    kappa, s = np.concatenate(kappa_parts), np.concatenate(s_parts)
+    seg = np.hypot(np.diff(x[order]), np.diff(y[order]))
+    for c in cuts[1:-1] + ([0] if closed else []):
+        before = order[c - 1] if c > 0 else order[-2]
+        after = order[c + 1]
+        turn = math.atan2(y[after] - y[order[c]], x[after] - x[order[c]]) - math.atan2(
+            y[order[c]] - y[before], x[order[c]] - x[before])
+        turn = (turn + math.pi) % (2.0 * math.pi) - math.pi
+        share = min(0.5 * (seg[c - 1 if c > 0 else -1] + seg[c]), _CUSP_TURN_M)
+        kappa[c] = math.copysign(max(abs(turn), math.pi / 2), turn if turn != 0.0 else 1.0) / share
+    if closed:  # back to the caller's point order, s from point 0
+        px, py, heading, kappa, s = (a[:-1] for a in (px, py, heading, kappa, s))
+        back = np.argsort(order[:-1])
+        px, py, heading, kappa, s = (a[back] for a in (px, py, heading, kappa, s))
+        s = (s - s[0]) % s0
+    return PathGeometry(s_m=np.asarray(s, dtype=np.float64), x_m=px, y_m=py, heading_rad=heading,
+                        curvature_1pm=np.asarray(kappa, dtype=np.float64), input_index=index,
+                        n_input_points=n_input, closed=closed, length_m=float(s0))
 
 
 def _simpson_lengths(tck: object, u: FloatArray) -> FloatArray:
