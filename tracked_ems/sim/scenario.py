@@ -27,6 +27,7 @@ MAX_POINTS = 200_000  # path points or trace samples
 MAX_COORDINATE_M = 1e7  # |x|, |y| of a path point (a local frame; Earth's radius is 6.4e6 m)
 MAX_PATH_LENGTH_M = 100_000.0  # polyline length of a path, and of a route over laps
 MAX_DURATION_S = 86_400.0  # a speed trace's span; also the sum of a path's dwell times
+MAX_TIME_S = 1e10  # |time_s| of a trace sample (POSIX time is ~1.8e9 s)
 MAX_STOP_S = 3_600.0  # one dwell
 MAX_SPEED_MPS = 100.0  # a trace speed or a per-point speed limit
 MAX_GRADE_RAD = math.pi / 4  # |grade| (exclusive), path grade_rad and trace grade alike
@@ -132,6 +133,9 @@ def _trace_scenario(path: Path, table: Table) -> TraceScenario:
     speed = table.column("speed_m_s" if "speed_m_s" in table else "speed_mps")
     if time_s.size < 2:
         raise InputError(f"{path}: a speed trace needs at least 2 samples, got {time_s.size}")
+    late = np.abs(time_s) > MAX_TIME_S
+    if late.any():
+        raise InputError(f"{path}, line {table.lines[int(np.argmax(late))]}: |time_s| must be <= {MAX_TIME_S:g} s")
     steps = np.diff(time_s)
     if np.any(steps <= 0):
         line = table.lines[int(np.argmax(steps <= 0)) + 1]
