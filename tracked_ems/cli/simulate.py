@@ -34,9 +34,14 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from tracked_ems.cli.common import write_json
     from tracked_ems.ems.controller import plan_horizon_steps
+    from tracked_ems.ems.dp import load_dp_grid
+    from tracked_ems.ems.mpc import MpcParams, check_mpc_size, load_mpc_params
     from tracked_ems.model.powertrain import load_powertrain
+    from tracked_ems.params import param_infos
     from tracked_ems.prediction.params import PREDICTOR_NAMES
     from tracked_ems.sim.drivers import drive_scenario
     from tracked_ems.sim.report import write_trace_csv
@@ -51,9 +56,15 @@ def run(args: argparse.Namespace) -> int:
     dt_s = 1.0
     horizon_steps = None
     if args.horizon is not None:
-        if not args.horizon >= dt_s:
-            raise InputError(f"--horizon must be >= {dt_s} s, got {args.horizon}")
+        longest = param_infos(MpcParams)["horizon_steps"].hi or 1.0
+        if not (math.isfinite(args.horizon) and dt_s <= args.horizon <= longest * dt_s):
+            raise InputError(f"--horizon must be within [{dt_s:g}, {longest * dt_s:g}] s, got {args.horizon:g}")
         horizon_steps = int(math.ceil(args.horizon / dt_s))
+    if args.strategy == "mpc":  # refuse a horizon or grid the control period cannot take before driving
+        mpc_params = load_mpc_params()
+        if horizon_steps is not None:
+            mpc_params = dataclasses.replace(mpc_params, horizon_steps=horizon_steps)  # checks its range
+        check_mpc_size(mpc_params, load_dp_grid(), load_powertrain(), dt_s)
     scenario = load_scenario(args.scenario)
     plan_steps = plan_horizon_steps(mpc_horizon_steps=horizon_steps)
     drive = drive_scenario(scenario, dt_s=dt_s, horizon_steps=plan_steps, seed=args.seed)

@@ -90,6 +90,12 @@ def adapted_charge_value(value_g_per_soc: float, initial_g_per_soc: float, soc: 
     return min(max(value, lo * initial_g_per_soc), hi * initial_g_per_soc)
 
 
+def check_mpc_size(params: MpcParams, grid: DpGrid, powertrain: Powertrain, dt_s: float, name: str = "mpc") -> None:
+    """Refuse an MPC whose DP per step would not fit in memory or in the control period ``dt_s``."""
+    check_dp_size(name, params.horizon_steps, params.soc_points, grid, powertrain, dt_s, period_s=dt_s,
+                  names="mpc.horizon_steps, mpc.soc_points, dp_grid.speed_points, dp_grid.power_points")
+
+
 def local_soc_grid(soc: float, reach: float, points: int, soc_min: float, soc_max: float) -> FloatArray:
     """SOC grid of ``points`` over soc +- reach, shifted to lie inside the EMS window."""
     width = min(2.0 * reach, soc_max - soc_min)
@@ -105,8 +111,7 @@ class Mpc:
         self.powertrain = powertrain
         self.params = params if params is not None else load_mpc_params()
         grid = grid if grid is not None else load_dp_grid()
-        check_dp_size(name, self.params.horizon_steps, self.params.soc_points, grid, powertrain, dt_s, period_s=dt_s,
-                      names="mpc.horizon_steps, mpc.soc_points, dp_grid.speed_points, dp_grid.power_points")
+        check_mpc_size(self.params, grid, powertrain, dt_s, name)
         self.engine = DpEngine(powertrain, grid, dt_s)
         self.rule = PowerFollowingRule(powertrain.genset, rule_params)
         self.name = name
