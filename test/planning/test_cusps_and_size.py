@@ -121,3 +121,12 @@ def test_geometry_time_grows_linearly() -> None:
         path_geometry(x, y, closed=False, noise_m=0.05)
         times.append(time.perf_counter() - started)
     assert times[1] < 8.0 * times[0] + 0.5  # 4x the points: linear ~4x (the single fit was ~7x)
+
+
+def test_more_points_than_the_bound_is_one_line() -> None:
+    n = curvature.MAX_PATH_POINTS + 1
+    x = np.arange(n, dtype=float)
+    with pytest.raises(curvature.InputError, match=f"path: {n} points, more than {n - 1}"):
+        path_geometry(x, np.zeros(n))
+    with pytest.raises(curvature.InputError, match="more than"):
+        curvature.local_path_geometry(x, np.zeros(n), 0.05, 0.01, x, np.zeros(n))

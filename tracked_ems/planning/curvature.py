@@ -20,6 +20,8 @@ from tracked_ems.errors import InputError
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
+# The most points a path may have (a scenario file, a route or local path message): 10 km at 5 cm.
+MAX_PATH_POINTS = 200_000
 # Ends closer than this many median segment lengths make a path a closed loop (auto-detection).
 _CLOSE_FACTOR = 1.5
 # Quintic: curvature (2nd derivative) stays smooth between knots; cubic doubles the curvature error
@@ -84,6 +86,8 @@ def _validated_xy(x_m: ArrayLike, y_m: ArrayLike) -> tuple[FloatArray, FloatArra
     y = np.asarray(y_m, dtype=np.float64)
     if x.ndim != 1 or y.ndim != 1 or x.shape != y.shape:
         raise InputError(f"path: x_m and y_m must be 1-D arrays of equal length, got {x.shape} and {y.shape}")
+    if x.size > MAX_PATH_POINTS:
+        raise InputError(f"path: {x.size} points, more than {MAX_PATH_POINTS}")
     bad = ~(np.isfinite(x) & np.isfinite(y))
     if bad.any():
         raise InputError(f"path: NaN/Inf coordinate at point {int(np.argmax(bad))}")

@@ -17,13 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tracked_ems.errors import InputError
+from tracked_ems.planning.curvature import MAX_PATH_POINTS
 from tracked_ems.tables import Table, read_table
 
 FloatArray = NDArray[np.float64]
 
 # Bounds on what a scenario may ask for: everything downstream (the path smoothing, the plan, the
 # closed loop's steps, global DP's stages) is sized by these, so they are checked on loading.
-MAX_POINTS = 200_000  # path points or trace samples
+MAX_POINTS = MAX_PATH_POINTS  # path points or trace samples
 MAX_COORDINATE_M = 1e7  # |x|, |y| of a path point (a local frame; Earth's radius is 6.4e6 m)
 MAX_PATH_LENGTH_M = 100_000.0  # polyline length of a path, and of a route over laps
 MAX_DURATION_S = 86_400.0  # a speed trace's span; also the sum of a path's dwell times
