@@ -144,14 +144,15 @@ def _refined(geometry: PathGeometry, spacing_m: float,
     period = geometry.length_m if geometry.closed else None
     kappa = np.interp(fine, s, geometry.curvature_1pm, period=period)
     cap = None if v_max is None else np.interp(fine, s, v_max, period=period)
-    if np.any(np.diff(fine) < _GRID_MIN_FRACTION * spacing_m):
+    if np.median(np.diff(fine)) < _GRID_MIN_FRACTION * spacing_m:
         return _thinned(fine, kappa, cap, _GRID_MIN_FRACTION * spacing_m)
     return fine, kappa, cap
 
 
-# The planner's grid is also no finer than this share of grid_spacing_m: eq. (3)'s jerk ramps are
-# built point by point, so a plan's cost grows with the square of the points per metre (a 0.1 m path:
-# ~50 ms a plan). Courses (>= 0.3 m between points at the default 1 m) never reach it.
+# A path sampled much finer than the grid (median step below this share of grid_spacing_m) is
+# thinned to about that step: eq. (3)'s jerk ramps are built point by point, so a plan's cost grows
+# with the square of the points per metre (a 0.1 m path: ~50 ms a plan). Courses and track centre
+# lines (median ~1 m; a few points closer in pivot turns) are planned on their own points.
 _GRID_MIN_FRACTION = 0.25
 
 
