@@ -8,6 +8,7 @@ evaluated at the kept input points, so per-point attributes (speed limits, stops
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,8 @@ from tracked_ems.errors import InputError
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
+# The most points a path may have (a scenario file, a route or local path message): 10 km at 5 cm.
+MAX_PATH_POINTS = 200_000
 # Ends closer than this many median segment lengths make a path a closed loop (auto-detection).
 _CLOSE_FACTOR = 1.5
 # Quintic: curvature (2nd derivative) stays smooth between knots; cubic doubles the curvature error
@@ -26,6 +29,21 @@ _CLOSE_FACTOR = 1.5
 _SPLINE_DEGREE = 5
 # Sub-samples per segment when integrating the spline's speed for arc length (Simpson's rule).
 _ARC_SUBSAMPLES = 4
+# FITPACK's smoothing fit costs more than linear time in the number of points (knots are added
+# and the whole system refitted); a path with more points than this is smoothed in windows of
+# this many points, each fitted with _WINDOW_OVERLAP points more on either side and used only in
+# its middle, so the work is linear in the path length (1e5 points: ~2 s instead of ~5 s and
+# growing as n^1.5). Paths up to this size are fitted in one piece, exactly as before.
+_WINDOW_POINTS = 4000
+_WINDOW_OVERLAP = 400
+# A reversal of the path (out and back along itself): the directions over this many noise std either
+# side of a point differ by more than this angle. Real tracks and courses turn at most ~0.2 rad
+# between points; a hairpin of any real radius spreads its 180 deg over many.
+_CUSP_BASE_NOISE = 10.0
+_CUSP_BASE_MIN_M = 1.0  # and over at least this much: noise between close points is no reversal
+_CUSP_ANGLE_RAD = math.radians(150.0)
+# Path length a pivot turn at a reversal is counted over (its curvature: the heading change over it).
+_CUSP_TURN_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -68,6 +86,8 @@ def _validated_xy(x_m: ArrayLike, y_m: ArrayLike) -> tuple[FloatArray, FloatArra
     y = np.asarray(y_m, dtype=np.float64)
     if x.ndim != 1 or y.ndim != 1 or x.shape != y.shape:
         raise InputError(f"path: x_m and y_m must be 1-D arrays of equal length, got {x.shape} and {y.shape}")
+    if x.size > MAX_PATH_POINTS:
+        raise InputError(f"path: {x.size} points, more than {MAX_PATH_POINTS}")
     bad = ~(np.isfinite(x) & np.isfinite(y))
     if bad.any():
         raise InputError(f"path: NaN/Inf coordinate at point {int(np.argmax(bad))}")
@@ -116,13 +136,143 @@ def path_geometry(x_m: ArrayLike, y_m: ArrayLike, closed: bool | None = None, no
             index, x, y = index[:-1], x[:-1], y[:-1]
         if index.size < 3:
             raise InputError(f"path: a closed loop needs at least 3 distinct points, got {index.size}")
-        return _spline_geometry(x, y, index, x_all.size, True, noise_m)
-    return _spline_geometry(x, y, index, x_all.size, False, noise_m)
+    cusps = _cusp_indices(x, y, closed, noise_m)
+    if cusps.size:
+        return _geometry_with_cusps(x, y, index, x_all.size, closed, noise_m, cusps)
+    return _spline_geometry(x, y, index, x_all.size, closed, noise_m)
+
+
+def _cusp_indices(x: FloatArray, y: FloatArray, closed: bool, noise_m: float) -> IntArray:
+    """Points where the path reverses (a zero-width U-turn): the direction arriving over the last
+    ``_CUSP_BASE_NOISE`` x noise (at least 1 m, one segment) and the one leaving over as much ahead differ by
+    more than ``_CUSP_ANGLE_RAD``. A spline through such a point would smooth the turn away (an
+    out-and-back line has curvature 0); one point per reversal (the sharpest)."""
+    n = x.size
+    pad = n if closed else 0
+    xs = np.concatenate((x[n - pad:], x, x[:pad])) if closed else x
+    ys = np.concatenate((y[n - pad:], y, y[:pad])) if closed else y
+    chord = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(xs), np.diff(ys)))))
+    base = max(_CUSP_BASE_NOISE * noise_m, _CUSP_BASE_MIN_M)
+    i = np.arange(pad, pad + n)
+    ahead = np.maximum(np.searchsorted(chord, chord[i] + base, side="left"), i + 1)
+    behind = np.minimum(np.searchsorted(chord, chord[i] - base, side="right") - 1, i - 1)
+    ok = (ahead < xs.size) & (behind >= 0)
+    i, ahead, behind = i[ok], ahead[ok], behind[ok]
+    ax, ay = xs[i] - xs[behind], ys[i] - ys[behind]
+    bx, by = xs[ahead] - xs[i], ys[ahead] - ys[i]
+    cos = (ax * bx + ay * by) / np.maximum(np.hypot(ax, ay) * np.hypot(bx, by), 1e-300)
+    sharp = cos < math.cos(_CUSP_ANGLE_RAD)
+    if not sharp.any():
+        return np.zeros(0, dtype=np.intp)
+    idx, c = i[sharp] - pad, cos[sharp]
+    # one per run of neighbouring candidates: the sharpest
+    run = np.concatenate(([0], np.cumsum(np.diff(idx) > 1)))
+    order = np.lexsort((c, run))
+    first = np.concatenate(([True], np.diff(run[order]) > 0))
+    return np.asarray(np.sort(idx[order][first]), dtype=np.intp)
+
+
+def _geometry_with_cusps(x: FloatArray, y: FloatArray, index: IntArray, n_input: int, closed: bool,
+                         noise_m: float, cusps: IntArray) -> PathGeometry:
+    """Each stretch between reversals smoothed on its own; at a reversal the curvature of a pivot turn:
+    the heading change over at most ``_CUSP_TURN_M`` of path, so eq. (1) slows the vehicle to about
+    the curve floor there, as it turns around."""
+    n = x.size
+    order = np.roll(np.arange(n), -int(cusps[0])) if closed else np.arange(n)
+    if closed:
+        order = np.append(order, order[0])  # the loop opened at its first reversal
+    at = np.empty(n, dtype=np.intp)
+    at[order[:n]] = np.arange(n)  # position of each point in the driving order
+    cuts = sorted({0, order.size - 1, *(int(at[c]) for c in cusps)})
+    px_parts, py_parts, head_parts, kappa_parts, s_parts = [], [], [], [], []
+    s0 = 0.0
+    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
+        piece = order[a:b + 1]
+        g = _spline_geometry(x[piece], y[piece], np.arange(piece.size), piece.size, False, noise_m)
+        last = k == len(cuts) - 2
+        keep = slice(0, None if last else -1)  # a cut point is the start of the next stretch
+        px_parts.append(g.x_m[keep])
+        py_parts.append(g.y_m[keep])
+        head_parts.append(g.heading_rad[keep])
+        kappa_parts.append(g.curvature_1pm[keep])
+        s_parts.append(s0 + g.s_m[keep])
+        s0 += g.length_m
+    px, py, heading = np.concatenate(px_parts), np.concatenate(py_parts), np.concatenate(head_parts)
+    kappa, s = np.concatenate(kappa_parts), np.concatenate(s_parts)
+    seg = np.hypot(np.diff(x[order]), np.diff(y[order]))
+    for c in cuts[1:-1] + ([0] if closed else []):
+        before = order[c - 1] if c > 0 else order[-2]
+        after = order[c + 1]
+        turn = math.atan2(y[after] - y[order[c]], x[after] - x[order[c]]) - math.atan2(
+            y[order[c]] - y[before], x[order[c]] - x[before])
+        turn = (turn + math.pi) % (2.0 * math.pi) - math.pi
+        share = min(0.5 * (seg[c - 1 if c > 0 else -1] + seg[c]), _CUSP_TURN_M)
+        kappa[c] = math.copysign(max(abs(turn), math.pi / 2), turn if turn != 0.0 else 1.0) / share
+    if closed:  # back to the caller's point order, s from point 0
+        px, py, heading, kappa, s = (a[:-1] for a in (px, py, heading, kappa, s))
+        back = np.argsort(order[:-1])
+        px, py, heading, kappa, s = (a[back] for a in (px, py, heading, kappa, s))
+        s = (s - s[0]) % s0
+    return PathGeometry(s_m=np.asarray(s, dtype=np.float64), x_m=px, y_m=py, heading_rad=heading,
+                        curvature_1pm=np.asarray(kappa, dtype=np.float64), input_index=index,
+                        n_input_points=n_input, closed=closed, length_m=float(s0))
+
+
+def _simpson_lengths(tck: object, u: FloatArray) -> FloatArray:
+    """Arc length of the spline over each interval of ``u``: Simpson's rule on |r'(u)| over sub-samples."""
+    fine = np.linspace(0.0, 1.0, 2 * _ARC_SUBSAMPLES + 1)
+    uu = (u[:-1, None] + np.diff(u)[:, None] * fine[None, :]).ravel()
+    fx, fy = splev(uu, tck, der=1)
+    g = np.hypot(fx, fy).reshape(-1, fine.size)
+    w = np.ones(fine.size)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    return np.asarray((g @ w) * np.diff(u) / (3.0 * (fine.size - 1)), dtype=np.float64)
+
+
+def _windowed_fit(xs: FloatArray, ys: FloatArray, first: int, stop: int,
+                  noise_m: float) -> tuple[list[FloatArray], FloatArray]:
+    """Open smoothing fits over windows of ``xs, ys``: position, 1st and 2nd derivative (px, py,
+    dx, dy, ddx, ddy) at points ``first .. stop-1`` and the arc length of the segments starting there
+    (those whose end point exists)."""
+    parts: list[list[FloatArray]] = [[] for _ in range(6)]
+    lengths: list[FloatArray] = []
+    for a in range(first, stop, _WINDOW_POINTS):
+        b = min(a + _WINDOW_POINTS, stop)
+        lo, hi = max(0, a - _WINDOW_OVERLAP), min(xs.size, b + _WINDOW_OVERLAP + 1)
+        wx, wy = xs[lo:hi], ys[lo:hi]
+        u = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(wx), np.diff(wy)))))
+        m = wx.size
+        tck, _ = splprep([wx, wy], u=u, s=2.0 * m * noise_m**2, k=min(_SPLINE_DEGREE, m - 1), quiet=1)
+        at = u[a - lo:b - lo]
+        for part, values in zip(parts, (*splev(at, tck), *splev(at, tck, der=1), *splev(at, tck, der=2))):
+            part.append(np.asarray(values, dtype=np.float64))
+        lengths.append(_simpson_lengths(tck, u[a - lo:min(b - lo + 1, m)]))
+    return [np.concatenate(part) for part in parts], np.concatenate(lengths)
+
+
+def _windowed_geometry(x: FloatArray, y: FloatArray, closed: bool, noise_m: float) -> tuple[
+        FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """px, py, dx, dy, ddx, ddy per point and the segment lengths (n of a loop, n - 1 open), by windows.
+
+    A closed loop is unrolled with ``_WINDOW_OVERLAP`` points of wrap-around on each side, so its
+    seam is smoothed like any other place."""
+    n = x.size
+    if not closed:
+        values, seg_len = _windowed_fit(x, y, 0, n, noise_m)
+        return (*values, seg_len)  # type: ignore[return-value]
+    pad = _WINDOW_OVERLAP
+    xs = np.concatenate((x[n - pad:], x, x[:pad + 1]))
+    ys = np.concatenate((y[n - pad:], y, y[:pad + 1]))
+    values, seg_len = _windowed_fit(xs, ys, pad, pad + n, noise_m)
+    return (*values, seg_len)  # type: ignore[return-value]
 
 
 def _spline_geometry(x: FloatArray, y: FloatArray, index: IntArray, n_input: int, closed: bool,
                      noise_m: float) -> PathGeometry:
     n = x.size
+    if n > _WINDOW_POINTS:
+        px, py, dx, dy, ddx, ddy, seg_len = _windowed_geometry(x, y, closed, noise_m)
+        return _geometry_from(px, py, dx, dy, ddx, ddy, seg_len, index, n_input, closed)
     if closed:
         xs, ys = np.append(x, x[0]), np.append(y, y[0])
     else:
@@ -140,18 +290,18 @@ def _spline_geometry(x: FloatArray, y: FloatArray, index: IntArray, n_input: int
         ddx, ddy = splev(u_eval, tck, der=2)
     else:
         ddx, ddy = np.zeros(n), np.zeros(n)
+    # Arc length of the spline: Simpson's rule on |r'(u)| over sub-samples of each chord interval.
+    return _geometry_from(px, py, dx, dy, ddx, ddy, _simpson_lengths(tck, u), index, n_input, closed)
+
+
+def _geometry_from(px: FloatArray, py: FloatArray, dx: FloatArray, dy: FloatArray, ddx: FloatArray,
+                   ddy: FloatArray, seg_len: FloatArray, index: IntArray, n_input: int,
+                   closed: bool) -> PathGeometry:
+    n = index.size
     speed = np.hypot(dx, dy)
     if np.any(speed <= 0.0):
         raise InputError("path: the smoothed path has a cusp (zero tangent); lower noise_m or check the points")
     curvature = (dx * ddy - dy * ddx) / speed**3
-    # Arc length of the spline: Simpson's rule on |r'(u)| over sub-samples of each chord interval.
-    fine = np.linspace(0.0, 1.0, 2 * _ARC_SUBSAMPLES + 1)
-    uu = (u[:-1, None] + np.diff(u)[:, None] * fine[None, :]).ravel()
-    fx, fy = splev(uu, tck, der=1)
-    g = np.hypot(fx, fy).reshape(-1, fine.size)
-    w = np.ones(fine.size)
-    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
-    seg_len = (g @ w) * np.diff(u) / (3.0 * (fine.size - 1))
     s_all = np.concatenate(([0.0], np.cumsum(seg_len)))
     s = s_all[:n]
     length = float(s_all[-1])
