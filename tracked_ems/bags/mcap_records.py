@@ -5,7 +5,14 @@ reader cannot tell a cut chunk from a corrupt one; record layouts follow the MCA
 summary when the file is complete, otherwise from one scan that finds where the valid
 data ends (:class:`Truncation`); :func:`scan` then yields the stored messages in file
 order, each chunk sorted by log time (stable, so per-topic order is kept). Chunks may be
-uncompressed, zstd or lz4; a CRC mismatch or a cut compressed chunk ends the readable part.
+uncompressed, zstd or lz4, with or without a CRC.
+
+Damage ends the readable part (:class:`Truncation`, the valid prefix is kept): a cut
+record, a chunk whose CRC does not match or that does not decompress to its stated size,
+bytes inside a chunk that are no complete record, a record that cannot be parsed or does
+not belong in the data section. A summary whose CRC does not match is ignored (the data
+are scanned instead); a whole-file scan that does not find what the summary counts
+(messages per channel, time range) is reported too (:func:`check_against`).
 """
 
 from __future__ import annotations
@@ -35,7 +42,13 @@ MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 OP_STATISTICS, OP_DATA_END = 0x0B, 0x0F
+# Records that never belong in the data section: reading one there means the reader lost
+# its place (a damaged length), so what follows cannot be trusted. 0x00 is reserved.
+_NOT_IN_DATA = frozenset({0x00, OP_HEADER, 0x08, 0x0A, OP_STATISTICS, 0x0D, 0x0E})
+# A chunk holds only these.
+_IN_CHUNK = frozenset({OP_SCHEMA, OP_CHANNEL, OP_MESSAGE})
 FOOTER_SIZE = 9 + 20 + len(MAGIC)
+CHUNK_CRC_OFFSET = 9 + 24  # from the chunk record's opcode to its uncompressed_crc field
 _RECORD_HEAD = struct.Struct("<BQ")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")
 _CHUNK_HEAD = struct.Struct("<QQQII")
@@ -53,12 +66,14 @@ class Truncation:
     valid_bytes: int
     total_bytes: int
     reason: str
+    kind: str = "truncated"  # or "damaged": the records read do not add up to the summary's
 
     def describe(self, messages: int, start_ns: int, end_ns: int) -> str:
         pct = 100.0 * self.valid_bytes / self.total_bytes if self.total_bytes else 0.0
         span = f", t = {start_ns / 1e9:.3f} .. {end_ns / 1e9:.3f} s" if messages else ""
+        what = "read the valid prefix" if self.kind == "truncated" else "read what could be read"
         return (
-            f"bag truncated ({self.reason}): read the valid prefix, {self.valid_bytes} of "
+            f"bag {self.kind} ({self.reason}): {what}, {self.valid_bytes} of "
             f"{self.total_bytes} bytes ({pct:.1f} %), {messages} messages{span}"
         )
 
@@ -116,11 +131,13 @@ def index_from_summary(f: IO[bytes], total: int) -> McapIndex | None:
     footer = f.read(FOOTER_SIZE)
     if footer[-8:] != MAGIC or footer[0] != OP_FOOTER:
         return None
-    (summary_start,) = struct.unpack_from("<Q", footer, 9)
+    summary_start, _offsets_start, summary_crc = struct.unpack_from("<QQI", footer, 9)
     if not 0 < summary_start < total - FOOTER_SIZE:
         return None
     f.seek(summary_start)
     body = f.read(total - FOOTER_SIZE - summary_start)
+    if summary_crc and zlib.crc32(footer[:-12], zlib.crc32(body)) != summary_crc:
+        return None  # a damaged summary: trust the data section instead
     index = McapIndex()
     stats: Statistics | None = None
     try:
@@ -129,10 +146,10 @@ def index_from_summary(f: IO[bytes], total: int) -> McapIndex | None:
                 stats = Statistics.read(_record_stream(record))
             else:
                 _index_definition(opcode, record, index)
-    except (McapError, struct.error, UnicodeDecodeError):
+    except _PARSE_ERRORS:
         return None
-    if stats is None:
-        return None
+    if stats is None or (stats.message_count and not stats.channel_message_counts):
+        return None  # no per-channel counts to check the data against: scan
     index.counts = {cid: stats.channel_message_counts.get(cid, 0) for cid in index.channels}
     index.start_ns, index.end_ns = stats.message_start_time, stats.message_end_time
     return index
@@ -149,6 +166,24 @@ def records_in(buf: bytes | memoryview) -> Iterator[tuple[int, memoryview, int]]
             return
         yield opcode, view[pos + _RECORD_HEAD.size : end], end
         pos = end
+
+
+_PARSE_ERRORS = (McapError, struct.error, UnicodeDecodeError, ValueError, OverflowError, MemoryError)
+
+
+def check_against(expected: McapIndex, found: McapIndex) -> str:
+    """'' if a whole-file scan (``found``) holds what the summary (``expected``) counts,
+    else what differs: a message lost or invented without a cut or CRC error to show it."""
+    for cid in sorted(expected.counts.keys() | found.counts.keys()):
+        want, got = expected.counts.get(cid, 0), found.counts.get(cid, 0)
+        if want != got:
+            channel = expected.channels.get(cid) or found.channels.get(cid)
+            name = channel.topic if channel is not None else f"channel {cid}"
+            return f"the summary counts {want} messages on {name}, the data section holds {got}"
+    if sum(found.counts.values()) and (found.start_ns, found.end_ns) != (expected.start_ns, expected.end_ns):
+        return (f"the summary gives t = {expected.start_ns} .. {expected.end_ns} ns, "
+                f"the messages span {found.start_ns} .. {found.end_ns} ns")  # fmt: skip
+    return ""
 
 
 def _record_stream(body: bytes | memoryview) -> ReadDataStream:
@@ -187,6 +222,9 @@ def scan(
         opcode, length = _RECORD_HEAD.unpack(head)
         if opcode in (OP_DATA_END, OP_FOOTER):
             return
+        if opcode in _NOT_IN_DATA:
+            index.truncation = Truncation(pos, total, f"record opcode 0x{opcode:02x} in the data section at byte {pos}")
+            return
         body = f.read(length) if length <= total - pos else f.read()
         cut = len(body) < length
         if opcode == OP_CHUNK:
@@ -200,8 +238,17 @@ def scan(
             index.truncation = Truncation(pos, total, f"cut mid-record at byte {pos}")
             return
         else:
-            yield from _data_record(opcode, body, index, select)
+            try:
+                found = list(_data_record(opcode, body, index, select))
+            except _PARSE_ERRORS as exc:
+                index.truncation = Truncation(pos, total, f"unreadable record at byte {pos} ({_error_text(exc)})")
+                return
+            yield from found
         pos += _RECORD_HEAD.size + length
+
+
+def _error_text(exc: BaseException) -> str:
+    return " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
 
 
 def _data_record(
@@ -210,7 +257,7 @@ def _data_record(
     if opcode != OP_MESSAGE:
         _index_definition(opcode, body, index)
         return
-    cid, _seq, log_time, _pub = _MESSAGE_HEAD.unpack_from(body)
+    cid, _seq, log_time, _pub = _MESSAGE_HEAD.unpack_from(body)  # struct.error when too short
     index.counts[cid] = index.counts.get(cid, 0) + 1
     index.start_ns = min(index.start_ns, log_time)
     index.end_ns = max(index.end_ns, log_time)
@@ -231,6 +278,8 @@ def _chunk_records(
     compression = body[head_end : head_end + clen].decode("utf-8", "replace")
     data_at = head_end + clen + 8
     (dlen,) = struct.unpack_from("<Q", body, head_end + clen) if len(body) >= data_at else (0,)
+    if not cut and data_at + dlen != len(body):
+        return [], 0, "chunk lengths do not add up"
     data = body[data_at : data_at + dlen]
     if select is not None and (end_ns < select[1] or start_ns >= select[2]) and not cut:
         # Outside the time window: count nothing, the index pass already did.
@@ -243,15 +292,29 @@ def _chunk_records(
     else:
         try:
             data = _decompress(data, compression, usize)
-        except ValueError as exc:
+        except InputError as exc:
             return [], 0, str(exc)
+        except (zstd.ZstdError, RuntimeError, ValueError, MemoryError) as exc:  # lz4: RuntimeError
+            return [], 0, f"chunk does not decompress ({_error_text(exc)})"
         if crc and zlib.crc32(data) != crc:
             return [], 0, "chunk checksum mismatch"
+    # Parse the whole chunk before counting any of it: a chunk is trusted whole or not at all.
+    parsed = McapIndex(schemas=dict(index.schemas), channels=dict(index.channels), counts=dict(index.counts),
+                       start_ns=index.start_ns, end_ns=index.end_ns)  # fmt: skip
     out: list[StoredMessage] = []
     consumed = 0
-    for opcode, record, end in records_in(data):
-        out.extend(_data_record(opcode, record, index, select))
-        consumed = end
+    try:
+        for opcode, record, end in records_in(data):
+            if opcode not in _IN_CHUNK:
+                return [], 0, f"record opcode 0x{opcode:02x} inside a chunk"
+            out.extend(_data_record(opcode, record, parsed, select))
+            consumed = end
+    except _PARSE_ERRORS as exc:
+        return [], 0, f"unreadable record in chunk ({_error_text(exc)})"
+    if not cut and consumed != len(data):
+        return [], 0, "chunk ends inside a record"
+    index.schemas, index.channels, index.counts = parsed.schemas, parsed.channels, parsed.counts
+    index.start_ns, index.end_ns = parsed.start_ns, parsed.end_ns
     out.sort(key=lambda m: m[1])
     return out, (data_at + consumed if cut else len(body)), damage
 

@@ -22,7 +22,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys.store import Typestore
 
 from tracked_ems.bags.bagdir import mcap_files
-from tracked_ems.bags.mcap_records import MAGIC, McapIndex, Truncation, read_index, scan
+from tracked_ems.bags.mcap_records import MAGIC, McapIndex, Truncation, check_against, read_index, scan
 from tracked_ems.bags.schemas import decoder_store
 from tracked_ems.bags.typestore import build_typestore
 from tracked_ems.errors import InputError
@@ -113,8 +113,16 @@ class McapFile:
             for cid, time_ns, data in scan(f, self._data_start, self.total_bytes, index, (wanted, start_ns, end_ns)):
                 topic, msgtype = names[cid]
                 yield RawMessage(topic, time_ns, data, msgtype)
-        if index.truncation is not None and self._index.truncation is None:
-            self._index.truncation = index.truncation  # damage the summary did not show
+        if self._index.truncation is not None:
+            return
+        whole = start_ns <= ALL_TIME[0] and end_ns >= ALL_TIME[1]
+        if index.truncation is None and whole and (mismatch := check_against(self._index, index)):
+            index.truncation = Truncation(self.total_bytes, self.total_bytes, mismatch, kind="damaged")
+        if index.truncation is not None:  # damage the summary did not show
+            self._index.truncation = index.truncation
+            if whole:  # what was read, not what the summary promised
+                self._index.counts = {cid: index.counts.get(cid, 0) for cid in self._index.channels}
+                self._index.start_ns, self._index.end_ns = index.start_ns, index.end_ns
             self._topics = None
 
     def messages(self, topics: Collection[str] | None, start_ns: int, end_ns: int) -> Iterator[tuple[str, int, Any]]:

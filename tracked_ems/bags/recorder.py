@@ -9,10 +9,14 @@ ROS 2 msgdef form and readers without our package decode the bag.
 
 Chunks are written uncompressed: the ``mcap`` Python reader needs no extra codec, and a
 file cut short loses at most the chunk being written (see :meth:`BagWriter.flush`).
+Every chunk carries the CRC32 of its records and the footer the CRC32 of the summary
+(rosbags writes 0, "not computed", in both), so a reader can tell damage from data.
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +26,7 @@ from typing import Final, Literal
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
+from tracked_ems.bags.mcap_records import CHUNK_CRC_OFFSET, FOOTER_SIZE, MAGIC
 from tracked_ems.bags.typestore import msgdef, type_hash
 from tracked_ems.errors import InputError
 
@@ -61,6 +66,7 @@ class BagWriter:
             self._writer.open()
         except (WriterError, OSError) as exc:
             raise InputError(f"{self.path}: cannot create bag: {exc}") from exc
+        _checksum_chunks(self._writer.storage)
         self._connections: dict[str, Connection] = {}
         self._counts: dict[str, int] = {}
         self._start_ns = 2**63 - 1
@@ -124,6 +130,7 @@ class BagWriter:
         """Write the MCAP summary and ``metadata.yaml``; safe to call twice."""
         if self._closed is None:
             self._writer.close()
+            _checksum_summary(self.mcap_path)
             start = self._start_ns if any(self._counts.values()) else 0
             self._closed = WrittenBag(self.path, self.mcap_path, dict(self._counts), start, self._end_ns)
         return self._closed
@@ -135,3 +142,37 @@ class BagWriter:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def _checksum_chunks(storage: object) -> None:
+    """Make rosbags' MCAP writer (0.11) fill in each chunk's CRC: wrap its ``close_chunk``
+    (called for a full chunk, by :meth:`BagWriter.flush` and at close) to patch the field."""
+    close_chunk = storage.close_chunk  # type: ignore[attr-defined]
+
+    def close_chunk_with_crc() -> None:
+        crc = zlib.crc32(storage.chunk.bio.getbuffer())  # type: ignore[attr-defined]
+        out = storage.bio  # type: ignore[attr-defined]
+        start = out.tell()
+        close_chunk()
+        end = out.tell()
+        out.seek(start + CHUNK_CRC_OFFSET)
+        out.write(struct.pack("<I", crc))
+        out.seek(end)
+
+    storage.close_chunk = close_chunk_with_crc  # type: ignore[attr-defined]
+
+
+def _checksum_summary(mcap_path: Path) -> None:
+    """Set the footer's summary CRC (rosbags writes 0): the summary section and the footer
+    up to the CRC field, as the MCAP spec defines it."""
+    with mcap_path.open("r+b") as f:
+        total = f.seek(0, 2)
+        f.seek(total - FOOTER_SIZE)
+        footer = f.read(FOOTER_SIZE)
+        (summary_start,) = struct.unpack_from("<Q", footer, 9)
+        if footer[-len(MAGIC):] != MAGIC or not 0 < summary_start < total - FOOTER_SIZE:
+            return
+        f.seek(summary_start)
+        crc = zlib.crc32(footer[:-12], zlib.crc32(f.read(total - FOOTER_SIZE - summary_start)))
+        f.seek(total - 12)
+        f.write(struct.pack("<I", crc))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -17,14 +18,15 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return _jsonable(value.tolist())
     if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, float) and value != value:
-        return None
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # NaN, inf, -inf: JSON has no such numbers
     return value
 
 
 def write_json(path: str | Path, payload: dict[str, Any]) -> None:
-    """Write ``payload`` as indented JSON (numpy values converted, NaN as null), creating folders."""
+    """Write ``payload`` as indented JSON (numpy values converted; NaN, inf and -inf as
+    null, so the file stays valid JSON), creating folders."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(_jsonable(payload), indent=1, allow_nan=False) + "\n")

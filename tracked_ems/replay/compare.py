@@ -1,16 +1,24 @@
 """Replayed setpoints against recorded ones: matched by stamp, per field the largest
-difference and the first differing steps, and a readable verdict."""
+difference and the first differing steps, and a readable verdict.
+
+A NaN or inf on either side is a difference, never equal (not even NaN against NaN): the
+row says which side held what (``non_finite``), that field's largest difference is inf
+(``null`` in the JSON), and ``non_finite_steps`` counts such steps."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+import os
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
 from tracked_ems.bags.reader import RawMessage
+from tracked_ems.ems.strategy import Mode
 from tracked_ems.errors import InputError
-from tracked_ems.ros.convert import SetpointSample, setpoint_from_msg, stamp_to_s
+from tracked_ems.model.genset import GensetSetpoint
+from tracked_ems.ros.convert import SetpointSample, stamp_to_s
 from tracked_ems.ros.topics import GRAPH_TOPICS, TOPIC_SETPOINT, message_class
 
 SETPOINT_FIELDS = ("engine_speed_rpm", "generator_torque_nm", "genset_power_w")
@@ -38,7 +46,7 @@ def first_per_stamp(
     period's setpoint when its inputs are sent again; the first one is the decision."""
     setpoints: dict[float, SetpointSample] = {}
     for msg in setpoint_msgs:
-        setpoints.setdefault(round(stamp_to_s(msg.header.stamp), 9), setpoint_from_msg(msg))
+        setpoints.setdefault(round(stamp_to_s(msg.header.stamp), 9), setpoint_sample(msg))
     decisions: dict[float, Any] = {}
     for msg in decision_msgs:
         decisions.setdefault(round(stamp_to_s(msg.header.stamp), 9), msg)
@@ -46,12 +54,61 @@ def first_per_stamp(
     return [setpoints[t] for t in ordered], [decisions[t] for t in ordered if t in decisions]
 
 
-def recorded_setpoints(messages: Iterable[RawMessage]) -> list[SetpointSample]:
-    """The bag's /ems/genset_setpoint, once per stamp (first kept)."""
+def setpoint_sample(msg: Any) -> SetpointSample:
+    """A GensetSetpoint message as compared: its numbers as sent, finite or not (a
+    non-finite one is a difference, see compare_setpoints); an unknown mode is refused."""
+    try:
+        mode = Mode(int(msg.mode))
+    except ValueError:
+        raise InputError(f"genset_setpoint.mode {int(msg.mode)} is not a known MODE_*") from None
+    setpoint = GensetSetpoint(float(msg.engine_speed_rpm), float(msg.generator_torque_nm))
+    return SetpointSample(stamp_to_s(msg.header.stamp), setpoint, mode, float(msg.genset_power_w))
+
+
+def recorded_setpoints(messages: Iterable[RawMessage], bag: object = "bag") -> list[SetpointSample]:
+    """The bag's /ems/genset_setpoint, once per stamp (first kept); ``bag`` names it in errors."""
+    cls = message_class(GRAPH_TOPICS[TOPIC_SETPOINT])
+    decoded: list[Any] = []
+    for raw in messages:
+        msg = decode(raw, cls, bag)
+        try:
+            setpoint_sample(msg)
+        except InputError as exc:
+            raise InputError(f"{bag}: topic {raw.topic}, message at t = {raw.time_ns / 1e9:.3f} s: {exc}") from None
+        decoded.append(msg)
+    return first_per_stamp(decoded, ())[0]
+
+
+def decode(raw: RawMessage, cls: Any, bag: object) -> Any:
+    """``raw`` deserialised as ``cls`` (rclpy); malformed CDR is one InputError line naming
+    the bag, the topic and the message's time. The typesupport's own complaint, printed
+    to the C stderr, is kept off the terminal: the line says it."""
     from rclpy.serialization import deserialize_message
 
-    cls = message_class(GRAPH_TOPICS[TOPIC_SETPOINT])
-    return first_per_stamp((deserialize_message(m.data, cls) for m in messages), ())[0]
+    try:
+        with _c_stderr_silenced():
+            return deserialize_message(raw.data, cls)
+    except Exception as exc:  # rclpy: RMWError (and others) on malformed CDR
+        raise InputError(
+            f"{bag}: topic {raw.topic}, message at t = {raw.time_ns / 1e9:.3f} s: cannot decode as "
+            f"{raw.msgtype} ({' '.join(f'{type(exc).__name__}: {exc}'.split())[:200]})"
+        ) from None
+
+
+@contextmanager
+def _c_stderr_silenced() -> Iterator[None]:
+    """File descriptor 2 to /dev/null while the block runs (C code writes there directly)."""
+    saved = os.dup(2)
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 2)
+        finally:
+            os.close(devnull)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def setpoint_values(s: SetpointSample) -> dict[str, float]:
@@ -74,15 +131,23 @@ def compare_setpoints(
     common = sorted(rec.keys() & rep.keys())
     max_diff = {name: 0.0 for name in SETPOINT_FIELDS}
     differences: list[dict[str, Any]] = []
-    mode_mismatches = 0
+    mode_mismatches = non_finite_steps = 0
     for t in common:
         a, b = setpoint_values(rec[t]), setpoint_values(rep[t])
         row: dict[str, Any] = {}
+        non_finite = False
         for name in SETPOINT_FIELDS:
-            diff = abs(a[name] - b[name])
+            x, y = a[name], b[name]
+            if not (math.isfinite(x) and math.isfinite(y)):
+                non_finite = True
+                max_diff[name] = math.inf
+                row[name] = {"recorded": x, "replayed": y, "non_finite": f"recorded {x!r}, replayed {y!r}"}
+                continue
+            diff = abs(x - y)
             max_diff[name] = max(max_diff[name], diff)
             if diff > getattr(tol, name):
-                row[name] = {"recorded": a[name], "replayed": b[name]}
+                row[name] = {"recorded": x, "replayed": y}
+        non_finite_steps += non_finite
         if rec[t].mode != rep[t].mode:
             mode_mismatches += 1
             row["mode"] = {"recorded": mode_name(rec[t]), "replayed": mode_name(rep[t])}
@@ -98,6 +163,7 @@ def compare_setpoints(
         "only_replayed_t_s": only_replayed,
         "max_abs_diff": max_diff,
         "mode_mismatches": mode_mismatches,
+        "non_finite_steps": non_finite_steps,
         "differing_steps": len(differences),
         "tolerance": {name: getattr(tol, name) for name in SETPOINT_FIELDS},
         "equal_within_tolerance": not differences and not only_recorded and not only_replayed,
@@ -111,7 +177,8 @@ def describe_comparison(comparison: dict[str, Any], max_rows: int = 5) -> list[s
     verdict = "equal" if c["equal_within_tolerance"] else "DIFFERENT"
     diffs = ", ".join(f"{k} {v:.3g}" for k, v in c["max_abs_diff"].items())
     lines = [f"setpoints {verdict}: {c['matched']} matched of {c['recorded']} recorded / {c['replayed']} replayed, "
-             f"{c['differing_steps']} differ (max |diff|: {diffs}), {c['mode_mismatches']} mode changes"]  # fmt: skip
+             f"{c['differing_steps']} differ (max |diff|: {diffs}), {c['mode_mismatches']} mode changes"
+             + (f", {c['non_finite_steps']} with NaN or inf" if c.get("non_finite_steps") else "")]  # fmt: skip
     if c["only_recorded_t_s"]:
         lines.append(f"  only in the bag: t = {_times(c['only_recorded_t_s'])}")
     if c["only_replayed_t_s"]:

@@ -30,6 +30,7 @@ from tracked_ems.replay.compare import (
     SETPOINT_FIELDS,
     Tolerance,
     compare_setpoints,
+    decode,
     first_per_stamp,
     mode_name,
     recorded_setpoints,
@@ -141,11 +142,9 @@ def replay_bag(
     classes = {t: message_class(GRAPH_TOPICS[t]) for t in inputs}
     counts = dict.fromkeys(inputs, 0)
     with HeadlessGraph(ros_args) as graph:
-        from rclpy.serialization import deserialize_message
-
         loop_started = time.perf_counter()
         for raw in reader.raw_messages(inputs):
-            graph.feed(raw.topic, deserialize_message(raw.data, classes[raw.topic]))
+            graph.feed(raw.topic, decode(raw, classes[raw.topic], reader.path))
             counts[raw.topic] += 1
         loop_wall = time.perf_counter() - loop_started
         setpoints, decisions = first_per_stamp(
@@ -164,7 +163,7 @@ def replay_bag(
         warnings=warnings,
     )
     if compare:
-        recorded = recorded_setpoints(reader.raw_messages([TOPIC_SETPOINT]))
+        recorded = recorded_setpoints(reader.raw_messages([TOPIC_SETPOINT]), reader.path)
         result.comparison = compare_setpoints(recorded, setpoints, tolerance or Tolerance())
     result.wall_s = time.perf_counter() - started
     return result
