@@ -99,9 +99,10 @@ def test_truncated_mid_chunk_reads_valid_prefix_and_says_how_much(tmp_path: Path
     reader = BagReader(cut)
     xs = [m.pose.pose.position.x for _, _, m in reader.messages()]
     n = len(xs)
-    # The valid prefix: messages 0..n-1 in order, about 60 % of them, none invented.
+    # The valid prefix: messages 0..n-1 in order, the two whole chunks before the cut (the
+    # cut one's CRC cannot be checked, so its records are not used), none invented.
     assert xs == [float(k) for k in range(n)]
-    assert 0.5 * 6000 < n < 0.65 * 6000  # the summary at the end is a few % of the file
+    assert 0.45 * 6000 < n <= 0.6 * 6000
     assert reader.truncation is not None and reader.truncation.total_bytes == size
     assert reader.truncation.valid_bytes <= size
     note = reader.truncation_note()
@@ -110,13 +111,32 @@ def test_truncated_mid_chunk_reads_valid_prefix_and_says_how_much(tmp_path: Path
     assert reader.message_count == n
 
 
-def test_cut_inside_the_first_chunk_keeps_its_complete_messages(bag: Path, tmp_path: Path) -> None:
-    cut, _ = cut_copy(bag, tmp_path / "half.mcap", 0.5)
+def test_a_cut_chunk_without_crc_keeps_its_complete_messages(tmp_path: Path) -> None:
+    """A foreign writer's cut chunk (no CRC, uncompressed): its complete records are the prefix."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from tracked_ems.bags.messages import serialize
+    from tracked_ems.bags.typestore import typestore
+
+    expected = input_messages(10.0)
+    with Writer(tmp_path / "plain", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        topics = sorted({t for t, _, _ in expected})
+        conns = {t: writer.add_connection(t, GRAPH_TOPICS[t], typestore=typestore()) for t in topics}
+        for topic, t, msg in expected:
+            writer.write(conns[topic], t, serialize(msg))
+    cut, _ = cut_copy(tmp_path / "plain", tmp_path / "half.mcap", 0.5)
     reader = BagReader(cut)
     got = list(reader.messages())
-    expected = input_messages(10.0)
     assert 0 < len(got) < len(expected)
     assert [(t, ts) for t, ts, _ in got] == [(t, ts) for t, ts, _ in expected[: len(got)]]
+
+
+def test_a_cut_chunk_with_crc_is_not_used(bag: Path, tmp_path: Path) -> None:
+    """Our recorder's chunks carry a CRC: a cut one cannot be checked, so none of it is read."""
+    cut, _ = cut_copy(bag, tmp_path / "half.mcap", 0.5)  # inside the only chunk
+    reader = BagReader(cut)
+    assert list(reader.messages()) == [] and reader.message_count == 0
+    assert reader.truncation is not None and reader.truncation.reason.startswith("cut mid-chunk")
 
 
 def test_file_without_end_records_is_a_truncation_not_an_error(bag: Path, tmp_path: Path) -> None:

@@ -12,6 +12,9 @@ import yaml
 
 from tracked_ems.errors import InputError
 
+# libyaml's safe loader when present: a rosbag2 metadata.yaml takes PyYAML's ~0.1 s.
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 def mcap_files(path: Path) -> list[Path]:
     """The MCAP files of the bag at ``path``, in reading order."""
@@ -35,11 +38,11 @@ def mcap_files(path: Path) -> list[Path]:
 def mcap_files_from_metadata(meta: Path) -> list[Path]:
     """The storage files a rosbag2 ``metadata.yaml`` lists (MCAP, not file-compressed, all present)."""
     try:
-        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        info = yaml.load(meta.read_text(), Loader=_YAML_LOADER)["rosbag2_bagfile_information"]
         storage = str(info.get("storage_identifier", ""))
         files = [str(p) for p in info.get("relative_file_paths", [])]
         compression = str(info.get("compression_mode", "") or "")
-    except (yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:
+    except (yaml.YAMLError, UnicodeDecodeError, KeyError, TypeError, AttributeError) as exc:
         raise InputError(f"{meta}: not a rosbag2 metadata file ({type(exc).__name__})") from None
     if storage != "mcap":
         raise InputError(

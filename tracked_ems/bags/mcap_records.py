@@ -269,8 +269,10 @@ def _chunk_records(
     body: bytes, cut: bool, index: McapIndex, select: Selection | None
 ) -> tuple[list[StoredMessage], int, str]:
     """Messages of one chunk (sorted by log time), how many bytes of the chunk record were
-    usable, and what was wrong with it ('' if nothing). A cut uncompressed chunk gives up
-    the complete records it holds; a cut compressed one or a corrupt one gives none."""
+    usable, and what was wrong with it ('' if nothing). A cut uncompressed chunk without a
+    CRC gives up the complete records it holds (there is nothing to check them against);
+    a cut one with a CRC (it cannot be checked), a cut compressed one or a corrupt one
+    gives none."""
     head_end = _CHUNK_HEAD.size
     if len(body) < head_end + 12:
         return [], 0, "cut mid-chunk"
@@ -286,7 +288,7 @@ def _chunk_records(
         return [], len(body), ""
     damage = ""
     if cut:
-        if compression:
+        if compression or crc:  # nothing to decompress, or records its CRC cannot vouch for
             return [], 0, "cut mid-chunk"
         damage = "cut mid-chunk"
     else:

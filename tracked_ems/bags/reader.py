@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Collection, Iterable, Iterator, Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -253,7 +254,12 @@ class BagReader:
 
 
 def _offered_qos(channel: Channel) -> tuple[Qos, ...]:
-    text = channel.metadata.get("offered_qos_profiles", "")
+    return _parsed_qos(channel.metadata.get("offered_qos_profiles", ""))
+
+
+@lru_cache(maxsize=256)
+def _parsed_qos(text: str) -> tuple[Qos, ...]:
+    """rosbags' QoS YAML parse, once per distinct text (YAML is slow; bags repeat the same few)."""
     try:
         return tuple(parse_qos(text)) if text else ()
     except Exception:  # rosbags ReaderError on malformed YAML: QoS is advisory
