@@ -160,16 +160,15 @@ def test_every_damaged_bag_gives_an_allowed_outcome(
 
 
 def test_damaged_bags_as_processes_print_no_traceback(short_bag: Path, tmp_path: Path) -> None:
-    """Real processes (their whole stderr, C level included): one cut, one flipped chunk
-    byte, one damaged header, one zeroed summary; started together, each within 30 s."""
+    """Real processes (their whole stderr, C level included): a cut and a flipped byte in
+    the last chunk, a damaged header, a zeroed summary; started together, each within 30 s."""
     data = short_bag.read_bytes()
-    heads = record_heads(data)
-    chunk = next(h for h in heads if data[h] == 0x06)
+    last_chunk = [h for h in record_heads(data) if data[h] == 0x06][-1]
     flipped = bytearray(data)
-    flipped[chunk + 200] ^= 0x10
+    flipped[last_chunk + 100] ^= 0x10
     zeroed = bytearray(data)
     zeroed[-200:-20] = bytes(180)
-    cases = {"cut": (data[: len(data) // 2], {3}), "flip": (bytes(flipped), {3}),
+    cases = {"cut": (data[: last_chunk + 100], {3}), "flip": (bytes(flipped), {3}),
              "header": (data[:8] + b"\x00" + data[9:], {2}), "summary": (bytes(zeroed), {0})}  # fmt: skip
     procs = {}
     for name, (damaged, _) in cases.items():

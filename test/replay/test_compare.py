@@ -3,8 +3,14 @@ hand-made setpoints, so every number in the verdict is known."""
 
 from __future__ import annotations
 
+import json
+import math
+from pathlib import Path
+
+import numpy as np
 import pytest
 
+from tracked_ems.cli.common import write_json
 from tracked_ems.cli.replay import ros_args_from_sets
 from tracked_ems.ems.strategy import Mode
 from tracked_ems.model.genset import GensetSetpoint
@@ -62,3 +68,31 @@ def test_set_arguments() -> None:
     for bad in ("mpc.w_fuel:=2.0", "ems:mpc.w_fuel=2.0", "ems::=2.0", ":x:=1"):
         with pytest.raises(ValueError, match="expected NODE:PARAM:=VALUE"):
             ros_args_from_sets([bad])
+
+
+@pytest.mark.parametrize(("recorded", "replayed"), [
+    (math.nan, math.nan), (math.nan, 1500.0), (1500.0, math.inf), (-math.inf, -math.inf),
+])  # fmt: skip
+def test_nan_and_inf_are_never_equal(recorded: float, replayed: float) -> None:
+    rec, rep = [sp(0.0, 1500.0, 100.0), sp(1.0, recorded, 100.0)], [sp(0.0, 1500.0, 100.0), sp(1.0, replayed, 100.0)]
+    c = compare_setpoints(rec, rep, Tolerance())
+    assert not c["equal_within_tolerance"] and c["non_finite_steps"] == 1 and c["differing_steps"] == 1
+    row = c["first_differences"][0]
+    assert row["t_s"] == 1.0
+    assert row["engine_speed_rpm"]["non_finite"] == f"recorded {recorded!r}, replayed {replayed!r}"
+    assert c["max_abs_diff"]["engine_speed_rpm"] == math.inf
+    verdict = describe_comparison(c)[0]
+    assert verdict.startswith("setpoints DIFFERENT") and verdict.endswith(", 1 with NaN or inf")
+
+
+def test_json_writer_keeps_non_finite_values_valid(tmp_path: Path) -> None:
+    """NaN, inf and -inf (Python or numpy) are written as null: the file parses as strict JSON."""
+    payload = {"a": [1.0, math.inf, -math.inf, math.nan], "b": np.float64(np.inf), "c": np.array([np.nan, 2.0]),
+               "d": {"e": (np.float32(-np.inf), 3)}}  # fmt: skip
+    write_json(tmp_path / "x.json", payload)
+
+    def refuse(name: str) -> float:
+        raise AssertionError(name)
+
+    assert json.loads((tmp_path / "x.json").read_text(), parse_constant=refuse) == {
+        "a": [1.0, None, None, None], "b": None, "c": [None, 2.0], "d": {"e": [None, 3]}}
