@@ -4,8 +4,10 @@ would have sent and the metrics, and with ``--compare`` the difference to the se
 recorded in the bag.
 
 Exit status: 0 done (setpoints equal within tolerance with --compare); 1 --compare found
-differences (listed on stderr); 2 bad input (one line on stderr); 3 the bag is truncated:
-its valid prefix was replayed and written, the line says how much.
+differences, NaN or inf included (listed on stderr); 2 bad input, a message whose CDR does
+not decode included (one line on stderr naming the bag, topic and time; no JSON); 3 the
+bag is truncated or damaged (cut, a chunk CRC that fails, records that do not add up to
+the summary): what could be read was replayed and written, the line says how much.
 """
 
 from __future__ import annotations
