@@ -216,3 +216,39 @@ def test_any_damage_is_refused_flagged_or_harmless(
         assert reader.message_count == len(got)  # the note counts what was read
         if reader.truncation.kind == "truncated":
             assert got == whole[: len(got)]  # a prefix, nothing invented
+
+
+def test_a_damaged_file_of_a_split_bag_ends_the_prefix(crc_bag: bytes, tmp_path: Path) -> None:
+    """A two-file bag whose first file has a bad chunk: nothing of the second file is read
+    (it would leave a hole, not a prefix), and the counts say what was read."""
+    import yaml
+
+    from tracked_ems.bags.recorder import BagWriter
+
+    whole = [(t, ts, serialize(m)) for t, ts, m in messages()]
+    half = len(whole) // 2
+    bag = tmp_path / "split"
+    bag.mkdir()
+    for k, part in enumerate((whole[:half], whole[half:])):
+        with BagWriter(tmp_path / f"part{k}") as writer:
+            for topic in (ODOM, BATTERY):
+                writer.add_topic(topic, GRAPH_TOPICS[topic])
+            for n, (topic, t, data) in enumerate(part):
+                writer.write(topic, t, data)
+                if n == 100:
+                    writer.flush()
+        (tmp_path / f"part{k}" / f"part{k}.mcap").rename(bag / f"split_{k}.mcap")
+    meta = yaml.safe_load((tmp_path / "part0" / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["relative_file_paths"] = ["split_0.mcap", "split_1.mcap"]
+    (bag / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    got, reader = read_all(bag)
+    assert got == whole and reader.truncation is None
+    first = bag / "split_0.mcap"
+    data = bytearray(first.read_bytes())
+    second_chunk = [pos for pos, op, _ in records(bytes(data)) if op == 0x06][1]
+    data[second_chunk + 300] ^= 0x01
+    first.write_bytes(bytes(data))
+    got, reader = read_all(bag)
+    assert 0 < len(got) < half and got == whole[: len(got)]
+    assert reader.truncation is not None and reader.message_count == len(got)
+    assert reader.end_ns < whole[half][1]

@@ -181,21 +181,32 @@ class BagReader:
         return [f.mcap_path for f in self.files]
 
     @property
+    def readable_files(self) -> list[McapFile]:
+        """The files read: up to and including the first damaged one, so that a damaged
+        split bag still gives a prefix (known damage; more may show while reading)."""
+        out: list[McapFile] = []
+        for part in self.files:
+            out.append(part)
+            if part.truncation is not None:
+                break
+        return out
+
+    @property
     def topics(self) -> dict[str, TopicInfo]:
         """Every topic in the bag (by name) with its type and message count."""
-        return _merged(info for part in self.files for info in part.topics.values())
+        return _merged(info for part in self.readable_files for info in part.topics.values())
 
     @property
     def message_count(self) -> int:
-        return sum(f.message_count for f in self.files)
+        return sum(f.message_count for f in self.readable_files)
 
     @property
     def start_ns(self) -> int:
-        return min((f.start_ns for f in self.files if f.message_count), default=0)
+        return min((f.start_ns for f in self.readable_files if f.message_count), default=0)
 
     @property
     def end_ns(self) -> int:
-        return max((f.end_ns for f in self.files if f.message_count), default=0)
+        return max((f.end_ns for f in self.readable_files if f.message_count), default=0)
 
     @property
     def truncation(self) -> Truncation | None:
@@ -251,6 +262,8 @@ class BagReader:
             held = None if topics is None else [t for t in topics if t in part.topics]
             if held is None or held:
                 yield part, held, lo, hi
+            if part.truncation is not None:  # damaged (found now or at open): the prefix ends here
+                return
 
 
 def _offered_qos(channel: Channel) -> tuple[Qos, ...]:
