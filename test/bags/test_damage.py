@@ -164,13 +164,10 @@ def test_rosbags_writer_bags_read_whole(tmp_path: Path, compress: bool) -> None:
     assert got == [(t, ts, serialize(m)) for t, ts, m in messages()] and reader.truncation is None
 
 
-@pytest.mark.parametrize("compression", ["none", "zstd", "lz4"])
-@pytest.mark.parametrize("crcs", [False, True], ids=["no_crc", "crc"])
-@pytest.mark.parametrize("chunked", [True, False], ids=["chunked", "unchunked"])
-def test_mcap_writer_bags_read_whole(tmp_path: Path, compression: str, crcs: bool, chunked: bool) -> None:
+def mcap_writer_bag(path: Path, compression: str, crcs: bool, chunked: bool) -> Path:
+    """The plain ``mcap`` library's writer, 4 kB chunks."""
     from mcap.writer import CompressionType, Writer
 
-    path = tmp_path / "m.mcap"
     with path.open("wb") as f:
         writer = Writer(f, chunk_size=4096, compression=CompressionType[compression.upper()], enable_crcs=crcs,
                         use_chunking=chunked)  # fmt: skip
@@ -182,21 +179,50 @@ def test_mcap_writer_bags_read_whole(tmp_path: Path, compression: str, crcs: boo
         for topic, t, msg in messages():
             writer.add_message(channels[topic], log_time=t, data=serialize(msg), publish_time=t)
         writer.finish()
-    got, reader = read_all(path)
+    return path
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd", "lz4"])
+@pytest.mark.parametrize("crcs", [False, True], ids=["no_crc", "crc"])
+@pytest.mark.parametrize("chunked", [True, False], ids=["chunked", "unchunked"])
+def test_mcap_writer_bags_read_whole(tmp_path: Path, compression: str, crcs: bool, chunked: bool) -> None:
+    got, reader = read_all(mcap_writer_bag(tmp_path / "m.mcap", compression, crcs, chunked))
     assert reader.truncation is None, reader.truncation_note()
     assert sorted(got) == sorted((t, ts, serialize(m)) for t, ts, m in messages())
 
 
+@pytest.fixture(scope="module")
+def lz4_bag(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    """The mcap library's writer: lz4 chunks with CRCs."""
+    return mcap_writer_bag(tmp_path_factory.mktemp("lz4") / "m.mcap", "lz4", True, True).read_bytes()
+
+
+DAMAGE = st.lists(st.tuples(st.floats(0.0, 1.0, exclude_max=True), st.integers(1, 255)), min_size=1, max_size=4)
+CUT = st.one_of(st.none(), st.floats(0.0, 1.0, exclude_max=True))
+
+
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(
-    damage=st.lists(st.tuples(st.floats(0.0, 1.0, exclude_max=True), st.integers(0, 255)), min_size=1, max_size=4),
-    cut=st.one_of(st.none(), st.floats(0.0, 1.0, exclude_max=True)),
-)
+@given(damage=DAMAGE, cut=CUT)
 def test_any_damage_is_refused_flagged_or_harmless(
     crc_bag: bytes, tmp_path: Path, damage: list[tuple[float, int]], cut: float | None
 ) -> None:
     """Never a silent loss: no note means every message, byte for byte, in order."""
-    data = bytearray(crc_bag)
+    check_damage(crc_bag, tmp_path, damage, cut, in_order=True)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(damage=DAMAGE, cut=CUT)
+def test_any_damage_to_a_compressed_foreign_bag_is_refused_flagged_or_harmless(
+    lz4_bag: bytes, tmp_path: Path, damage: list[tuple[float, int]], cut: float | None
+) -> None:
+    check_damage(lz4_bag, tmp_path, damage, cut, in_order=False)
+
+
+def check_damage(bag: bytes, tmp_path: Path, damage: list[tuple[float, int]], cut: float | None,
+                 in_order: bool) -> None:  # fmt: skip
+    """``bag`` damaged: one line, or a note with the counts of what was read, or all of it.
+    (The mcap writer files a chunk's messages by channel: per-topic order, not file order.)"""
+    data = bytearray(bag)
     for where, xor in damage:
         data[int(where * len(data))] ^= xor
     if cut is not None:
@@ -209,13 +235,17 @@ def test_any_damage_is_refused_flagged_or_harmless(
     except ValueError as exc:
         assert str(exc) and "\n" not in str(exc)
         return
+    if not in_order:
+        got, whole = sorted(got), sorted(whole)
     if reader.truncation is None:
         assert got == whole
     else:
         assert "\n" not in reader.truncation_note()
         assert reader.message_count == len(got)  # the note counts what was read
         if reader.truncation.kind == "truncated":
-            assert got == whole[: len(got)]  # a prefix, nothing invented
+            assert set(got) <= set(whole)  # nothing invented
+            if in_order:
+                assert got == whole[: len(got)]  # a prefix
 
 
 def test_a_damaged_file_of_a_split_bag_ends_the_prefix(crc_bag: bytes, tmp_path: Path) -> None:

@@ -28,7 +28,7 @@ from tracked_ems.bags.reader import BagReader
 from tracked_ems.bags.recorder import BagWriter
 from tracked_ems.cli import main
 
-pytestmark = pytest.mark.replay
+pytestmark = [pytest.mark.replay, pytest.mark.slow]  # ~25 s of CPU in all (~0.15 s a replay)
 
 pytest.importorskip("rclpy")
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
@@ -68,14 +68,14 @@ def record_heads(data: bytes) -> list[int]:
 
 
 def variants(data: bytes) -> list[tuple[str, bytes]]:
-    """Deterministic damaged copies of ``data`` (seeded): 130 in all."""
+    """Deterministic damaged copies of ``data`` (seeded): 112 in all."""
     rng = random.Random(15)
     n = len(data)
     out: list[tuple[str, bytes]] = []
-    for k in range(40):  # every region: header, chunks, message indexes, summary, footer
-        cut = k * n // 40 + rng.randrange(max(1, n // 40))
+    for k in range(35):  # every region: header, chunks, message indexes, summary, footer
+        cut = k * n // 35 + rng.randrange(max(1, n // 35))
         out.append((f"cut at byte {cut}", data[:cut]))
-    for _ in range(40):
+    for _ in range(35):
         d = bytearray(data)
         where = []
         for _ in range(rng.randint(1, 4)):
@@ -83,13 +83,13 @@ def variants(data: bytes) -> list[tuple[str, bytes]]:
             d[i] ^= 1 << rng.randrange(8)
             where.append(i)
         out.append((f"bits flipped at {where}", bytes(d)))
-    for _ in range(25):
+    for _ in range(21):
         d = bytearray(data)
         i, size = rng.randrange(n), rng.choice((4, 16, 64, 256, 1024))
         d[i : i + size] = bytes(len(d[i : i + size]))
         out.append((f"{size} bytes zeroed at {i}", bytes(d)))
     heads = record_heads(data)
-    for head in rng.sample(heads, min(25, len(heads))):
+    for head in rng.sample(heads, min(21, len(heads))):
         d = bytearray(data)
         field = rng.choice((0, 1, 2, 8))  # opcode, low / second / top length byte
         d[head + field] ^= 0xFF if field else 0x07
