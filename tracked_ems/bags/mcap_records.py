@@ -26,7 +26,7 @@ from io import BytesIO
 from pathlib import Path
 from typing import IO
 
-from lz4.frame import decompress as lz4_decompress
+from lz4.frame import LZ4FrameDecompressor
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.records import Channel, Schema, Statistics
@@ -324,12 +324,27 @@ def _chunk_records(
 def _decompress(data: bytes, compression: str, size: int) -> bytes:
     if compression == "":
         raw = data
-    elif compression == "zstd":
-        raw = zstd.decompress(data)
-    elif compression == "lz4":
-        raw = lz4_decompress(data)
+    elif compression in ("zstd", "lz4"):
+        raw = _bounded(data, compression, size)
     else:
         raise InputError(f"unsupported chunk compression {compression!r}")
     if len(raw) != size:
         raise InputError(f"chunk decompressed to {len(raw)} bytes, header says {size}")
     return bytes(raw)
+
+
+def _bounded(data: bytes, compression: str, size: int) -> bytes:
+    """Decompress frame after frame, never past ``size + 1`` bytes: a damaged frame header
+    that claims gigabytes costs no more than the chunk says it holds."""
+    parts: list[bytes] = []
+    total = 0
+    rest = data
+    while rest and total <= size:
+        decoder = zstd.ZstdDecompressor() if compression == "zstd" else LZ4FrameDecompressor()
+        part = decoder.decompress(rest, max_length=size + 1 - total)
+        parts.append(part)
+        total += len(part)
+        if not decoder.eof:
+            break  # cut, or larger than stated: the size check says so
+        rest = decoder.unused_data
+    return b"".join(parts)
