@@ -282,3 +282,29 @@ def test_a_damaged_file_of_a_split_bag_ends_the_prefix(crc_bag: bytes, tmp_path:
     assert 0 < len(got) < half and got == whole[: len(got)]
     assert reader.truncation is not None and reader.message_count == len(got)
     assert reader.end_ns < whole[half][1]
+
+
+def test_damaged_metadata_is_one_line(crc_bag: bytes, tmp_path: Path) -> None:
+    """metadata.yaml cut, flipped to binary, or of the wrong shape: one ValueError line."""
+    import random
+
+    from tracked_ems.bags.recorder import BagWriter
+
+    with BagWriter(tmp_path / "bag") as writer:
+        writer.add_topic(ODOM, GRAPH_TOPICS[ODOM])
+        writer.write(ODOM, NS, serialize(odom(NS, 1.0, 0.0)))
+    meta = tmp_path / "bag" / "metadata.yaml"
+    good = meta.read_bytes()
+    rng = random.Random(3)
+    variants = [good[: len(good) * k // 10] for k in range(10)]
+    variants += [bytes(b ^ 0xFF if rng.random() < 0.02 else b for b in good) for _ in range(10)]
+    variants += [b"\xff\xfe\x00garbage", b"- 1\n- 2\n", b"rosbag2_bagfile_information: 3\n",
+                 b"rosbag2_bagfile_information:\n  storage_identifier: mcap\n  relative_file_paths: 7\n"]  # fmt: skip
+    for data in variants:
+        meta.write_bytes(data)
+        try:
+            reader = BagReader(tmp_path / "bag")
+        except ValueError as exc:
+            assert str(exc) and "\n" not in str(exc), data
+            continue
+        assert reader.message_count == 1  # damage the YAML did not notice (a comment, a value)
