@@ -308,3 +308,16 @@ def test_damaged_metadata_is_one_line(crc_bag: bytes, tmp_path: Path) -> None:
             assert str(exc) and "\n" not in str(exc), data
             continue
         assert reader.message_count == 1  # damage the YAML did not notice (a comment, a value)
+
+
+@pytest.mark.parametrize("opcode", [0x0F, 0x02], ids=["data_end", "footer"])
+def test_a_fake_end_record_in_an_unfinished_file_is_damage(crc_bag: bytes, tmp_path: Path, opcode: int) -> None:
+    """A flipped opcode that reads as the end of the data, in a file without a summary to check against."""
+    chunks = [pos for pos, op, _ in records(crc_bag) if op == 0x06]
+    data = bytearray(crc_bag[: chunks[-1] + 50])  # cut: no summary
+    data[chunks[1]] = opcode
+    path = tmp_path / "end.mcap"
+    path.write_bytes(bytes(data))
+    got, reader = read_all(path)
+    assert 0 < len(got) < len(messages())
+    assert reader.truncation is not None and "misplaced end record" in reader.truncation.reason

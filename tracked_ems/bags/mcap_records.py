@@ -220,7 +220,10 @@ def scan(
             index.truncation = Truncation(pos, total, reason)
             return
         opcode, length = _RECORD_HEAD.unpack(head)
-        if opcode in (OP_DATA_END, OP_FOOTER):
+        if (opcode == OP_DATA_END and length == 4) or (opcode == OP_FOOTER and pos == total - FOOTER_SIZE):
+            return
+        if opcode in (OP_DATA_END, OP_FOOTER):  # not where or not what the end of the data is
+            index.truncation = Truncation(pos, total, f"misplaced end record at byte {pos}")
             return
         if opcode in _NOT_IN_DATA:
             index.truncation = Truncation(pos, total, f"record opcode 0x{opcode:02x} in the data section at byte {pos}")
