@@ -87,7 +87,7 @@ def variants(data: bytes) -> list[tuple[str, bytes]]:
         d = bytearray(data)
         i, size = rng.randrange(n), rng.choice((4, 16, 64, 256, 1024))
         d[i : i + size] = bytes(len(d[i : i + size]))
-        out.append((f"{size} bytes zeroed at {i}", bytes(d)))
+        out.append((f"zeroed {size} bytes at {i}", bytes(d)))
     heads = record_heads(data)
     for head in rng.sample(heads, min(21, len(heads))):
         d = bytearray(data)
@@ -144,6 +144,7 @@ def test_every_damaged_bag_gives_an_allowed_outcome(
     cases = variants(data)
     assert len(cases) >= 100
     counts: Counter[int] = Counter()
+    by_kind: Counter[tuple[str, int]] = Counter()
     slowest = 0.0
     bag = tmp_path / "damaged.mcap"
     for what, damaged in cases:
@@ -152,10 +153,12 @@ def test_every_damaged_bag_gives_an_allowed_outcome(
         check_outcome(what, code, err, result, baseline)
         assert elapsed < HANG_S, f"{what}: {elapsed:.1f} s"
         counts[code] += 1
+        by_kind[what.split()[0], code] += 1
         slowest = max(slowest, elapsed)
     with capfd.disabled():
         print(f"\nbag damage fuzz: {len(cases)} variants of {len(data)} bytes, exit codes "
-              f"{dict(sorted(counts.items()))}, slowest {slowest:.2f} s")  # fmt: skip
+              f"{dict(sorted(counts.items()))}, slowest {slowest:.2f} s; by damage and exit code "
+              f"{dict(sorted(by_kind.items()))}")  # fmt: skip
     assert counts[3] > 0 and counts[2] > 0  # both kinds of damage were reached
 
 
