@@ -144,7 +144,7 @@ def replay_bag(
     with HeadlessGraph(ros_args) as graph:
         loop_started = time.perf_counter()
         for raw in reader.raw_messages(inputs):
-            graph.feed(raw.topic, decode(raw, classes[raw.topic], reader.path))
+            graph.feed(raw.topic, decode(raw, classes[raw.topic], reader.path), raw.time_ns)
             counts[raw.topic] += 1
         loop_wall = time.perf_counter() - loop_started
         setpoints, decisions = first_per_stamp(

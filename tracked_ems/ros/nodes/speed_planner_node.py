@@ -19,7 +19,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import PointCloud2
 
+from tracked_ems.ems.plausibility import check_odometry
 from tracked_ems.errors import InputError
+from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.planning.curvature import PathGeometry, arc_length_on_path_m, local_path_geometry
 from tracked_ems.planning.local_planner import (
     LocalPlanner,
@@ -33,14 +35,14 @@ from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.speed_planner import SpeedProfile
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
-from tracked_ems.ros.parameters import PLANNER_SPECS, DataclassParameters
+from tracked_ems.ros.parameters import DataclassParameters
 from tracked_ems_msgs.msg import SpeedProfile as SpeedProfileMsg
 
 
 class SpeedPlannerNode(GraphNode):
     def __init__(self) -> None:
         super().__init__("speed_planner")
-        self.params = self.parameters(PlannerParams, load_planner_params(), PLANNER_SPECS)
+        self.params = self.parameters(PlannerParams, load_planner_params())
         self.path: convert.PathSample | None = None
         self.attributes: convert.PathAttributes | None = None
         self.geometry: PathGeometry | None = None
@@ -62,7 +64,9 @@ class SpeedPlannerNode(GraphNode):
         self.planner, self.geometry = None, None
 
     def on_path(self, msg: Path) -> None:
-        self.path, self.geometry, self.planner, self.s_near = convert.path_from_msg(msg), None, None, None
+        path = convert.path_from_msg(msg)
+        self.check_stamp(topics.TOPIC_PATH, path.t_s)
+        self.path, self.geometry, self.planner, self.s_near = path, None, None, None
         self.count("paths")
 
     def _attributes(self) -> convert.PathAttributes | None:
@@ -90,14 +94,16 @@ class SpeedPlannerNode(GraphNode):
 
     def on_odom(self, msg: Odometry) -> None:
         odom = convert.odom_from_msg(msg)
+        self.check_stamp(topics.TOPIC_ODOM, odom.t_s)
+        check_odometry(odom.v_mps, odom.yaw_rate_radps, V_MAX_MPS)
         if self.previous is not None:
             last_t, _, last_msg = self.previous
             if abs(odom.t_s - last_t) <= convert.STAMP_TOLERANCE_S:
                 self.publish(self.pub, last_msg)  # the same sample again: a late subscriber may need the plan
                 return
-            if odom.t_s < last_t:
-                raise InputError(f"odometry stamp {odom.t_s:.3f} s is before the last plan's {last_t:.3f} s")
-            if odom.t_s < last_t + 1.0 / self.params.rate_hz - convert.STAMP_TOLERANCE_S:
+            if odom.t_s < last_t:  # the stream re-anchored behind a refused outlier: plan afresh
+                self.previous = None
+            elif odom.t_s < last_t + 1.0 / self.params.rate_hz - convert.STAMP_TOLERANCE_S:
                 return
         if self.path is None:
             self.warn("no path", "odometry but no local path yet: not planning")
@@ -109,20 +115,20 @@ class SpeedPlannerNode(GraphNode):
         s_now = arc_length_on_path_m(odom.x_m, odom.y_m, geometry.x_m, geometry.y_m, geometry.s_m, self.s_near)
         params = self.params
         if past_path_end(geometry, s_now, params.min_segment_m):
-            profile = braking_profile(odom.v_mps, params.d_max_mps2, params.dt_s)
+            profile = braking_profile(odom.speed_mps, params.d_max_mps2, params.dt_s)
             out = convert.speed_profile_msg(profile, odom.t_s, self.path.frame_id, 0.0, 0.0, dt_s=params.dt_s)
             self.previous, self.s_near = (odom.t_s, profile, out), s_now
             self.publish(self.pub, out)
             self.count("past_end_braking")
             return
         a_now = 0.0
-        if self.previous is not None and odom.v_mps > 0.0:
+        if self.previous is not None and odom.speed_mps > 0.0:
             a_now = stitched_acceleration_mps2(self.previous[1], odom.t_s - self.previous[0], params.dt_s)
         try:
-            profile = planner.plan_from(s_now, odom.v_mps, a_now)
+            profile = planner.plan_from(s_now, odom.speed_mps, a_now)
         except InputError as exc:
             self.warn("replan", f"plan from a = {a_now:.3f} m/s^2 failed ({exc}); replanning from a = 0")
-            profile = planner.plan_from(s_now, odom.v_mps, 0.0)
+            profile = planner.plan_from(s_now, odom.speed_mps, 0.0)
         if self.path.depart_t_s > odom.t_s + convert.STAMP_TOLERANCE_S:
             profile = delayed(profile, self.path.depart_t_s - odom.t_s)
         attributes = self._attributes()
