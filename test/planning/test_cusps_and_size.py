@@ -14,12 +14,14 @@ from tracked_ems.planning.whole_path import plan_whole_path, whole_path
 from tracked_ems.tables import read_table
 
 # ../shared/data next to the checkout (a worktree sits one level deeper than the main checkout)
-PATHS = next(p / "shared" / "data" / "paths" for p in Path(__file__).resolve().parents
-             if (p / "shared" / "data" / "paths").is_dir())
+PATHS = next((p / "shared" / "data" / "paths" for p in Path(__file__).resolve().parents
+              if (p / "shared" / "data" / "paths").is_dir()), None)
 PARAMS = load_planner_params()
 
 
 def track(name: str = "tumftm_suzuka_centerline") -> tuple[np.ndarray, np.ndarray]:
+    if PATHS is None:
+        pytest.skip("no ../shared/data beside the checkout")
     table = read_table(PATHS / f"{name}.csv")
     return table["x_m"], table["y_m"]
 
