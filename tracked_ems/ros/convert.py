@@ -466,7 +466,8 @@ def setpoint_from_msg(msg: Any) -> SetpointSample:
     mode = _mode(msg.mode, "genset_setpoint.mode")
     setpoint = CoreSetpoint(_finite(msg.engine_speed_rpm, "genset_setpoint.engine_speed_rpm", non_negative=True),
                             _finite(msg.generator_torque_nm, "genset_setpoint.generator_torque_nm"))
-    return SetpointSample(stamp_to_s(msg.header.stamp), setpoint, mode, float(msg.genset_power_w))
+    return SetpointSample(stamp_to_s(msg.header.stamp), setpoint, mode,
+                          _finite(msg.genset_power_w, "genset_setpoint.genset_power_w"))
 
 
 def decision_msg(decision: Decision, t_s: float, soc_now: float, p_req_forecast_w: ArrayLike, predictor: str,
