@@ -11,15 +11,19 @@
 # --out DIR: per-node logs (DIR/logs/<node>.log), summary.json, trace.csv (default out/graph).
 # --domain ID: ROS_DOMAIN_ID to use; default $ROS_DOMAIN_ID if set, else a free one (flock-ed in
 #   $TMPDIR like the test sessions, held while the graph runs). Discovery stays on this host.
-# --set ems:mpc.horizon_steps:=5 passes "-p mpc.horizon_steps:=5" to the ems node (repeatable).
+# --set ems:mpc.horizon_steps:=5 passes "-p mpc.horizon_steps:=5" to the ems node (repeatable; wins
+#   over the flags above). A node or parameter no node declares, or a value of the wrong ROS type
+#   (a string for a double, 12.5 for an integer): one line, exit 2, before any node starts.
+# --record DIR: bag_recorder records every graph topic; plant_sim sends step 0 only once the
+#   recorder subscribed to all it publishes (the bag starts at t = 0).
 # Ends when plant_sim finishes the scenario (exit 0), on SIGINT/SIGTERM (stops every node
 # cleanly, exit 130/143), or when a node dies (stops the rest, names it, exit 1).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
 scenario="" duration="" rate="" record="" out="$ROOT/out/graph" domain="${ROS_DOMAIN_ID:-}" predictor="" seed=""
-declare -A extra=([plant_sim]="" [speed_planner]="" [velocity_predictor]="" [ems]="")
-usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
+sets=()  # the user's --set NODE:PARAM:=VALUE, in order
+usage() { sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; }
 while (($#)); do
     case "$1" in
         --scenario) scenario="$2"; shift 2 ;;
@@ -30,10 +34,7 @@ while (($#)); do
         --domain) domain="$2"; shift 2 ;;
         --predictor) predictor="$2"; shift 2 ;;
         --seed) seed="$2"; shift 2 ;;
-        --set)
-            node="${2%%:*}" assignment="${2#*:}"
-            [[ -v "extra[$node]" && "$assignment" == *":="* ]] || { echo "launch_graph: bad --set $2" >&2; exit 2; }
-            extra[$node]+=" -p $node:$assignment"; shift 2 ;;
+        --set) sets+=("$2"); shift 2 ;;
         -h|--help) usage; exit 0 ;;
         *) echo "launch_graph: unknown argument $1" >&2; usage >&2; exit 2 ;;
     esac
@@ -55,14 +56,29 @@ fi
 export ROS_DOMAIN_ID="$domain" ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_LOG_DIR="$out/logs/ros"
 
 as_float() { [[ "$1" == *[.eE]* ]] && echo "$1" || echo "$1.0"; }  # ROS double parameters reject "10"
-# "-p node:param:=value": a node-specific override wins over the node's section of its params file
-sim_args=(-p "plant_sim:output_dir:=$out")
-[[ -n "$scenario" ]] && sim_args+=(-p "plant_sim:scenario:=$scenario")
-[[ -n "$duration" ]] && sim_args+=(-p "plant_sim:duration_s:=$(as_float "$duration")")
-[[ -n "$rate" ]] && sim_args+=(-p "plant_sim:rate:=$(as_float "$rate")")
-[[ -n "$seed" ]] && sim_args+=(-p "plant_sim:seed:=$seed")
-pred_args=()
-[[ -n "$predictor" ]] && pred_args+=(-p "velocity_predictor:predictor:=$predictor")
+# The overrides, each name once (ROS merges two values of different types for one name by type, not
+# by order: one would be ignored unseen): the flags first, then --set (the last one of a name wins).
+overrides=("plant_sim:output_dir:=$out")
+[[ -n "$scenario" ]] && overrides+=("plant_sim:scenario:=$scenario")
+[[ -n "$duration" ]] && overrides+=("plant_sim:duration_s:=$(as_float "$duration")")
+[[ -n "$rate" ]] && overrides+=("plant_sim:rate:=$(as_float "$rate")")
+[[ -n "$seed" ]] && overrides+=("plant_sim:seed:=$seed")
+[[ -n "$predictor" ]] && overrides+=("velocity_predictor:predictor:=$predictor")
+[[ -n "$record" && -x "$VIRTUAL_ENV/bin/bag_recorder" ]] && overrides+=("plant_sim:wait_for_nodes:=[bag_recorder]")  # step 0 once it records all
+overrides+=("${sets[@]}")
+# Every override names a node and a parameter it declares, with a value of its type: else one line, exit 2.
+"$VIRTUAL_ENV/bin/python" -m tracked_ems.ros.overrides "${overrides[@]}" || exit 2
+declare -A value_of=()
+declare -a p_plant_sim=() p_speed_planner=() p_velocity_predictor=() p_ems=()
+for item in "${overrides[@]}"; do value_of[${item%%:=*}]="${item#*:=}"; done
+for item in "${overrides[@]}"; do  # in first-seen order, with the last value
+    key="${item%%:=*}"
+    [[ -v "value_of[$key]" ]] || continue
+    declare -n node_params="p_${key%%:*}"
+    node_params+=(-p "$key:=${value_of[$key]}")
+    unset "value_of[$key]"
+    declare +n node_params
+done
 
 declare -A pids=()
 order=()
@@ -114,13 +130,13 @@ if [[ -n "$record" ]]; then
         echo "launch_graph: no bag_recorder installed; --record ignored" >&2
     fi
 fi
-# shellcheck disable=SC2046,SC2086  # word splitting of the per-node argument lists is intended
+# shellcheck disable=SC2046  # word splitting of node_args (paths without spaces) is intended
 {
-    start ems "$VIRTUAL_ENV/bin/ems" $(node_args ems) ${extra[ems]}
-    start velocity_predictor "$VIRTUAL_ENV/bin/velocity_predictor" $(node_args velocity_predictor) "${pred_args[@]}" \
-        ${extra[velocity_predictor]}
-    start speed_planner "$VIRTUAL_ENV/bin/speed_planner" $(node_args speed_planner) ${extra[speed_planner]}
-    start plant_sim "$VIRTUAL_ENV/bin/plant_sim" $(node_args plant_sim) "${sim_args[@]}" ${extra[plant_sim]}
+    start ems "$VIRTUAL_ENV/bin/ems" $(node_args ems) "${p_ems[@]}"
+    start velocity_predictor "$VIRTUAL_ENV/bin/velocity_predictor" $(node_args velocity_predictor) \
+        "${p_velocity_predictor[@]}"
+    start speed_planner "$VIRTUAL_ENV/bin/speed_planner" $(node_args speed_planner) "${p_speed_planner[@]}"
+    start plant_sim "$VIRTUAL_ENV/bin/plant_sim" $(node_args plant_sim) "${p_plant_sim[@]}"
 }
 echo "launch_graph: started $(for name in "${order[@]}"; do printf '%s=%s ' "$name" "${pids[$name]}"; done)"
 

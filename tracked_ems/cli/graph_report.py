@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -52,9 +53,21 @@ def run_summary(result: RunResult, response_s: list[float], dt_s: float, rate: f
     return summary
 
 
+def write_summary(out: Path, summary: dict[str, Any]) -> None:
+    """summary.json, atomically: written beside it, then renamed into place (a run killed while
+    writing keeps the last whole one)."""
+    tmp = out / f".summary.json.tmp{os.getpid()}"
+    try:
+        write_json(tmp, summary)
+        os.replace(tmp, out / "summary.json")
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def write_run(out: Path, result: RunResult, summary: dict[str, Any]) -> None:
-    write_json(out / "summary.json", summary)
+    """The run's summary.json and trace.csv, each replaced atomically."""
     write_trace_csv(result, out / "trace.csv")
+    write_summary(out, summary)
 
 
 def read_trace(path: Path) -> dict[str, np.ndarray]:

@@ -15,13 +15,16 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from types import FrameType
 from typing import Any, TypeVar
 
 import rclpy
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
@@ -50,7 +53,10 @@ SPIN_TIMEOUT_S = 0.1  # the main loop sees a signal or ``finished`` within this
 class GraphNode(Node):
     """A node of the graph: parameters from dataclasses, throttled warnings, diagnostics, guarded output."""
 
+    starting_name = ""  # the node being built (a start-up error names it)
+
     def __init__(self, name: str, diagnostics_period_s: float = 1.0) -> None:
+        GraphNode.starting_name = name
         super().__init__(name)
         self.log = self.get_logger()  # type: ignore[no-untyped-call]
         self.stopping = False
@@ -211,17 +217,141 @@ def init_ros(args: list[str] | None = None) -> list[int]:
     return stop
 
 
+# ---------------------------------------------------------------- start-up: where a parameter came from
+def ros_arguments(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """The ``--params-file`` paths and ``-p``/``--param`` rules among the ROS arguments of ``argv``."""
+    files: list[str] = []
+    rules: list[str] = []
+    in_ros = False
+    for flag, value in zip(argv, [*argv[1:], ""]):
+        if flag == "--ros-args":
+            in_ros = True
+        elif flag == "--":
+            in_ros = False
+        elif in_ros and flag == "--params-file":
+            files.append(value)
+        elif in_ros and flag in ("-p", "--param"):
+            rules.append(value)
+    return files, rules
+
+
+def _flatten(mapping: Mapping[Any, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in mapping.items():
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def params_file_entries(path: str, node_name: str) -> dict[str, Any]:
+    """The parameters a ROS parameter file sets for ``node_name`` by name (its ``node_name:`` or
+    ``/node_name:`` section; wildcard sections address every node and are left out). InputError
+    naming the file when it is missing, not a file, unreadable, not YAML or not a parameter file
+    (rcl would stop with a traceback)."""
+    file = Path(path)
+    if not file.exists():
+        raise InputError(f"{path}: parameter file not found")
+    if not file.is_file():
+        raise InputError(f"{path}: parameter file is not a file")
+    try:
+        data = yaml.safe_load(file.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the parameter file ({exc})") from None
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        line = f" at line {where.line + 1}" if where is not None else ""
+        raise InputError(f"{path}: not YAML{line} ({getattr(exc, 'problem', None) or exc})") from None
+    if not isinstance(data, Mapping) or not data:
+        raise InputError(f"{path}: a parameter file maps node names to 'ros__parameters:', got {type(data).__name__}")
+    entries: dict[str, Any] = {}
+
+    def walk(section: str, body: Any) -> None:  # a node's section, or a namespace's sections
+        if isinstance(body, Mapping) and "ros__parameters" in body:
+            if not isinstance(body["ros__parameters"], Mapping):
+                raise InputError(f"{path}: {section}: 'ros__parameters:' must be a mapping")
+            if section.strip("/") == node_name:
+                entries.update(_flatten(body["ros__parameters"]))
+        elif isinstance(body, Mapping) and body and all(isinstance(v, Mapping) for v in body.values()):
+            for child, child_body in body.items():
+                walk(f"{section}/{child}", child_body)
+        else:
+            raise InputError(f"{path}: section {section!r} has no 'ros__parameters:' mapping")
+
+    for section, body in data.items():
+        walk(str(section), body)
+    return entries
+
+
+def rule_names(rules: Sequence[str], node_name: str) -> set[str]:
+    """Names the ``-p`` rules set for ``node_name`` by name (``node:name:=value``)."""
+    names = set()
+    for rule in rules:
+        target, _, name = rule.split(":=", 1)[0].rpartition(":")
+        if target.lstrip("/") == node_name:
+            names.add(name)
+    return names
+
+
+def parameter_source(name: str, node_name: str, files: Sequence[str], rules: Sequence[str]) -> str:
+    """Where ``name`` was set for ``node_name``: ``"the command line"`` or the parameter file."""
+    if name in rule_names(rules, node_name):
+        return "the command line"
+    for path in reversed(files):
+        try:
+            if name in params_file_entries(path, node_name):
+                return path
+        except InputError:
+            continue
+    return "the command line"
+
+
+def startup_error(node_name: str, exc: Exception, argv: Sequence[str]) -> str:
+    """The one line for a node that cannot start: a parameter refused by ROS names where it was set."""
+    if isinstance(exc, ParameterException):
+        name = str(exc).rsplit(": ", 1)[-1]
+        files, rules = ros_arguments(argv)
+        return f"{parameter_source(name, node_name, files, rules)}: {node_name}: {exc}"
+    return str(exc)
+
+
 def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
     """Create the node, ``spin`` it until SIGINT/SIGTERM or it finishes, ``close`` it, shut down cleanly;
-    return its ``exit_code`` (see the module docstring)."""
-    stop = init_ros(args)
+    return its ``exit_code`` (see the module docstring). A start-up error (a parameter file missing or
+    not YAML, a parameter of the wrong type or out of range, a key of the node's own section of a
+    parameter file that it does not declare, a bad scenario): one line on stderr, exit 2."""
+    argv = list(sys.argv if args is None else args)
+    files, rules = ros_arguments(argv)
+    try:
+        for rule in rules:
+            if ":=" not in rule or rule.startswith(":="):
+                raise InputError(f"the command line: -p {rule!r}: expected NAME:=VALUE or NODE:NAME:=VALUE")
+        for path in files:
+            params_file_entries(path, "")
+        stop = init_ros(argv)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except RCLError as exc:  # arguments rcl refuses (a -p value it cannot parse, an unknown flag)
+        print(f"error: ROS arguments: {str(exc).splitlines()[0]}", file=sys.stderr)
+        try_shutdown()
+        return 2
     try:
         node = factory()
     except (InputError, ParameterException) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        name = next((a for a in argv if a.startswith("__node:=")), "")[len("__node:="):]
+        print(f"error: {startup_error(name or GraphNode.starting_name, exc, argv)}", file=sys.stderr)
         try_shutdown()
         return 2
     ignored = undeclared_overrides(node)
+    in_files = {name: path for path in files for name in params_file_entries(path, node.get_name()) if name in ignored}
+    if in_files:
+        name, path = next(iter(sorted(in_files.items())))
+        print(f"error: {path}: {node.get_name()} has no parameter {name}", file=sys.stderr)
+        node.destroy_node()  # type: ignore[no-untyped-call]
+        try_shutdown()
+        return 2
     if ignored:
         node.log.warning(f"ignored: no parameter {', '.join(ignored)} on this node")
     executor = SingleThreadedExecutor()

@@ -94,6 +94,10 @@ class PlantSimParams:
                             description="write summary.json and trace.csv here at the end; empty = none")
     diagnostics_period_s: float = param(1.0, unit="s", lo=1e-2, hi=3600.0,
                                         description="/diagnostics period (wall clock)")
+    wait_for_nodes: tuple[str, ...] = param((), unit="", read_only=True,
+                                            description="before step 0, wait until these nodes (the bag recorder) "
+                                                        "subscribe to every topic plant_sim publishes, matched; "
+                                                        "startup_wait_s at most")
 
     def __post_init__(self) -> None:
         check_ranges(self, "plant_sim")

@@ -7,7 +7,10 @@ profile. It then waits for /ems/genset_setpoint and /planning/speed_profile stam
 driver and the plant (sim.lockstep.LockstepVehicle) and publishes step k+1 no earlier than
 ``dt_s / rate`` of wall time later. Missing answers (the last setpoint is held, the driver's own
 plan used) and re-sends while waiting: sim.lockstep.StepWait. At the end (or ``duration_s``) it
-writes summary.json / trace.csv to ``output_dir`` and exits 0.
+writes summary.json / trace.csv to ``output_dir`` and exits 0. While it runs, trace.csv grows by
+one flushed row per step and summary.json (``"complete": false``) is replaced atomically every
+SUMMARY_EVERY_STEPS steps and when the node is stopped (SIGINT/SIGTERM, an error): a run that is
+stopped or killed keeps a valid prefix of its results.
 """
 
 from __future__ import annotations
@@ -19,14 +22,16 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from tracked_ems.cli.graph_report import charge_value_of_config, run_summary, write_run
+from tracked_ems.cli.graph_report import charge_value_of_config, run_summary, write_run, write_summary
 from tracked_ems.ems.controller import plan_horizon_steps
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
+from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.lockstep import Action, LockstepTiming, LockstepVehicle, StepWait
+from tracked_ems.sim.report import TraceAppender
 from tracked_ems.sim.scenario import load_scenario
 from tracked_ems_msgs.msg import GensetSetpoint as SetpointMsg
 from tracked_ems_msgs.msg import SpeedProfile
@@ -34,6 +39,8 @@ from tracked_ems_msgs.msg import SpeedProfile
 TOL = convert.STAMP_TOLERANCE_S
 ACK_TIMEOUT_S = 1.0  # a new path must reach the planner before the odometry that needs it
 PROGRESS_STEPS = 100  # an info line every this many steps
+READY_POLL_S = 0.05  # start-up: how often to look whether the recorder subscribed
+SUMMARY_EVERY_STEPS = 10  # the partial summary.json is rewritten every this many steps
 SUMMARY_LOG_KEYS = ("fuel_g", "fuel_equiv_g", "soc_final", "steps", "setpoint_timeouts", "own_plan_steps", "modes")
 
 
@@ -61,9 +68,54 @@ class PlantSimNode(GraphNode):
             self.subscribe(SpeedProfile, topics.TOPIC_PROFILE, self.on_profile, topics.QOS_COMMAND)
         self.timer = self.wall_timer(1.0, self.on_timer)
         self.timer.cancel()  # type: ignore[no-untyped-call]
+        self.out = Path(params.output_dir) if params.output_dir else None
+        self.trace_out: TraceAppender | None = None
+        if self.out is not None:
+            (self.out / "summary.json").unlink(missing_ok=True)  # an earlier run's must not pass for this one's
+            self.trace_out = TraceAppender(self.out / "trace.csv")
+        self.written = False  # the final summary is out
         self.log.info(f"{scenario.name}: {type(self.vehicle.driver).__name__}, dt {params.dt_s} s, "
                       f"rate x{params.rate or 'max'}")
+        self.started = False  # step 0 sent (after the recorder, if any, is subscribed)
+        self.ready_by = time.monotonic() + params.startup_wait_s
+        self.ready_timer = self.wall_timer(READY_POLL_S, self.start_when_ready)
+        self.start_when_ready()
+
+    # ---------------------------------------------------------------- start-up: the recorder first
+    def start_when_ready(self) -> None:
+        """Send step 0 once every node of ``wait_for_nodes`` (the bag recorder) subscribes to every
+        topic plant_sim publishes and each subscription is matched, so a recording misses nothing;
+        after ``startup_wait_s`` without that, stop with an error (exit 2) rather than drive unrecorded."""
+        if self.started or self.finished:
+            return
+        missing = self.unmatched()
+        if missing and time.monotonic() < self.ready_by:
+            return
+        self.ready_timer.cancel()  # type: ignore[no-untyped-call]
+        if missing:
+            self.log.error(f"not started: within startup_wait_s = {self.params.startup_wait_s} s, "
+                           f"{'; '.join(missing)}")
+            self.exit_code, self.finished = 2, True
+            return
+        if self.params.wait_for_nodes:
+            self.log.info(f"{', '.join(self.params.wait_for_nodes)} subscribed to every topic plant_sim publishes")
+        self.started = True
         self.send_inputs(first=True)
+
+    def unmatched(self) -> list[str]:
+        """What ``wait_for_nodes`` still lack: ``"<node> not on <topic>"`` or ``"<topic> not matched"``."""
+        if not self.params.wait_for_nodes:
+            return []
+        pubs = [self.clock_pub, self.odom_pub, self.battery_pub, self.genset_pub, self.path_pub, self.limits_pub,
+                self._diag_pub, *([self.profile_pub] if self.profile_pub is not None else [])]
+        missing = []
+        for pub in pubs:
+            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+            nodes = {info.node_name for info in infos}
+            missing += [f"{name} not on {pub.topic_name}" for name in self.params.wait_for_nodes if name not in nodes]
+            if pub.get_subscription_count() < len(infos):
+                missing.append(f"{pub.topic_name} not matched")
+        return missing
 
     # ---------------------------------------------------------------- inputs of the current step
     def send_inputs(self, first: bool = False) -> None:
@@ -125,7 +177,7 @@ class PlantSimNode(GraphNode):
 
     # ---------------------------------------------------------------- stepping
     def poll(self) -> None:
-        if self.finished:
+        if self.finished or not self.started:
             return
         now, first_step = time.monotonic(), not self.vehicle.records
         waiting_for_profile = self.vehicle.follows_planner and self.profile_in is None
@@ -149,6 +201,8 @@ class PlantSimNode(GraphNode):
             self.count("own_plan_steps")
         vehicle.step(None if setpoint is None else (setpoint.setpoint, setpoint.mode),
                      None if profile is None else (profile.profile, profile.t_s))
+        if self.trace_out is not None:
+            self.trace_out.append(vehicle.records[-1], vehicle.modes[-1])
         ended = vehicle.ended(self.params.duration_s, TOL)
         self.wait.advanced(now, vehicle.elapsed_s, ended)
         if len(vehicle.records) % PROGRESS_STEPS == 0:
@@ -156,25 +210,46 @@ class PlantSimNode(GraphNode):
                           f"{self.counters.get('setpoint_timeouts', 0)} setpoint timeouts")
         if ended:
             return self.finish()
+        if len(vehicle.records) % SUMMARY_EVERY_STEPS == 0:
+            self.write_partial()
         self.set_status(DiagnosticStatus.OK if not self.counters.get("setpoint_timeouts") else DiagnosticStatus.WARN,
                         f"t = {vehicle.t_s:.0f} s, SOC {vehicle.state.soc:.4f}")
         self.poll()
 
     # ---------------------------------------------------------------- the end
-    def finish(self) -> None:
-        self.finished = True
-        if not self.vehicle.records:
-            return
+    def summary(self, complete: bool) -> tuple[RunResult, dict[str, object]]:
+        """The run so far and its summary (``complete``: the scenario or ``duration_s`` is driven)."""
         params, now = self.params, time.monotonic()
         charge_value = charge_value_of_config(self.vehicle.powertrain)
         result = self.vehicle.result("mpc_graph", now - self.wait.started_s, charge_value)
         counters = {key: n for key, n in self.counters.items() if not key.startswith("warnings.")}
         summary = run_summary(result, self.wait.response_s, params.dt_s, params.rate, self.wait.stepping_s(now),
-                              {"seed": params.seed, **counters})
+                              {"seed": params.seed, **counters, "complete": complete})
+        return result, summary
+
+    def write_partial(self) -> None:
+        if self.out is not None and self.vehicle.records:
+            write_summary(self.out, self.summary(complete=False)[1])
+
+    def finish(self) -> None:
+        self.finished = True
+        if not self.vehicle.records:
+            return
+        result, summary = self.summary(complete=True)
         self.log.info("summary " + json.dumps({key: summary[key] for key in SUMMARY_LOG_KEYS}))
-        if params.output_dir:
-            write_run(Path(params.output_dir), result, summary)
-            self.log.info(f"wrote summary.json and trace.csv to {params.output_dir}")
+        if self.out is not None:
+            write_run(self.out, result, summary)
+            self.written = True
+            self.log.info(f"wrote summary.json and trace.csv to {self.out}")
+
+    def close(self) -> None:
+        """Stopped (a signal, an error) before the end: what the run has, marked incomplete."""
+        if self.trace_out is not None:
+            self.trace_out.close()
+        if not self.written and self.out is not None and self.vehicle.records:
+            self.write_partial()
+            self.log.info(f"stopped after {len(self.vehicle.records)} steps: wrote the partial summary.json "
+                          f"and trace.csv to {self.out}")
 
     def diagnostic_values(self) -> dict[str, object]:
         vehicle = self.vehicle
