@@ -67,7 +67,9 @@ def test_sigint_stops_every_node(tmp_path: Path) -> None:
     assert proc.wait(timeout_s=40) == 130
     for node in NODES:
         assert "shutting down" in (out / "logs" / f"{node}.log").read_text(), node
-    assert not (out / "summary.json").exists()  # stopped before the end of the scenario
+    summary = json.loads((out / "summary.json").read_text())  # stopped before the end: what it had
+    assert summary["complete"] is False and summary["steps"] >= 100
+    assert len(read_trace(out / "trace.csv")["t_s"]) == summary["steps"]
 
 
 def test_two_graphs_at_once_do_not_cross_talk(tmp_path: Path) -> None:

@@ -174,6 +174,7 @@ def write(path: Path, text: str | bytes) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_bad_parameter_files_end_in_one_line_naming_the_file(tmp_path: Path) -> None:
     cases = {
         "missing": (tmp_path / "missing.yaml", "not found"),
@@ -199,6 +200,7 @@ def test_bad_parameter_files_end_in_one_line_naming_the_file(tmp_path: Path) -> 
         assert lines[0].startswith(f"error: {path}:") and re.search(says, lines[0]), (case, lines)
 
 
+@pytest.mark.slow
 def test_a_directory_as_scenario_ends_the_launch_naming_plant_sim(tmp_path: Path) -> None:
     proc = start_process(node_cmd("plant_sim", scenario=str(tmp_path)), log_path=tmp_path / "plant_sim.log")
     assert proc.wait(timeout_s=60) == 2

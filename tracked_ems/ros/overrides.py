@@ -9,7 +9,8 @@ the parameter's ROS type (as ROS reads ``-p``: the value is YAML; a double needs
 an integer none); else prints ``launch_graph: --set ...: what is wrong`` and exits 2. The node
 itself still checks the range and the dataclass's own rules at start (exit 2, the launcher names
 it). What each node declares: its file's sections in ``config.PARAMETER_FILES`` (section ``x`` ->
-parameters ``x.<field>``), the types of the configured values, plus ``use_sim_time``.
+parameters ``x.<field>``), the types of the configured values, plus rclpy's ``use_sim_time`` and
+``start_type_description_service``.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ def declared_parameters(node: str) -> dict[str, Any]:
     """``{parameter name: configured value}`` of a launched node (the value gives the ROS type)."""
     from tracked_ems.config import PARAMETER_FILES, load_params
 
-    out: dict[str, Any] = {"use_sim_time": False}
+    out: dict[str, Any] = {"use_sim_time": False, "start_type_description_service": True}  # rclpy's own
     for section, target in PARAMETER_FILES[node].items():
         module, _, name = target.partition(":")
         cls = getattr(importlib.import_module(module), name)
@@ -71,8 +72,8 @@ def check_override(item: str, declared: dict[str, dict[str, Any]]) -> None:
     except yaml.YAMLError as exc:
         raise InputError(f"--set {item}: {text!r} is no YAML value ({str(exc).splitlines()[0]})") from None
     expected, got = ros_type(params[name]), ros_type(value)
-    if expected == "string array" and isinstance(value, list) and all(isinstance(v, str) for v in value):
-        return
+    if expected == "string array" and isinstance(value, list) and not all(isinstance(v, str) for v in value):
+        got = "array of other than strings"
     if expected != got:
         hint = {"double": " (a double: write it with a decimal point, e.g. 10.0)",
                 "integer": " (an integer: no decimal point)",
