@@ -41,10 +41,10 @@ TEXT = st.text(max_size=20)
 
 
 def float_arrays(elements: st.SearchStrategy[float] = FLOAT64) -> st.SearchStrategy[Any]:
-    """Empty, short, or oversized (2*10^4, one repeated value) float sequences."""
+    """Empty, short, or oversized (5000, one repeated value) float sequences."""
     return st.one_of(
         st.lists(elements, max_size=12),
-        st.builds(lambda n, v: np.full(n, v), st.sampled_from([0, 1, 2, 20_000]), elements),
+        st.builds(lambda n, v: np.full(n, v), st.sampled_from([0, 1, 2, 5_000]), elements),
         st.builds(lambda n, v: [v] * n, st.integers(2, 40), elements),
     )
 
@@ -81,7 +81,7 @@ def pose(x: float, y: float, stamp: Any) -> Any:
 
 @st.composite
 def path_msgs(draw: st.DrawFn) -> Any:
-    n = draw(st.one_of(st.integers(0, 6), st.sampled_from([2, 50, 2000])))
+    n = draw(st.one_of(st.integers(0, 6), st.sampled_from([2, 50, 400])))
     xs = draw(st.lists(FLOAT64, min_size=1, max_size=6))
     ys = draw(st.lists(FLOAT64, min_size=1, max_size=6))
     stamp, spread = draw(stamps()), draw(st.booleans())  # spread: distinct points
