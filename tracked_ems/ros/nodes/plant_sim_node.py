@@ -71,8 +71,11 @@ class PlantSimNode(GraphNode):
         self.out = Path(params.output_dir) if params.output_dir else None
         self.trace_out: TraceAppender | None = None
         if self.out is not None:
-            (self.out / "summary.json").unlink(missing_ok=True)  # an earlier run's must not pass for this one's
-            self.trace_out = TraceAppender(self.out / "trace.csv")
+            try:
+                (self.out / "summary.json").unlink(missing_ok=True)  # an earlier run's must not pass for this one's
+                self.trace_out = TraceAppender(self.out / "trace.csv")
+            except OSError as exc:
+                raise InputError(f"output_dir {self.out}: {exc.strerror or exc}") from None
         self.written = False  # the final summary is out
         self.log.info(f"{scenario.name}: {type(self.vehicle.driver).__name__}, dt {params.dt_s} s, "
                       f"rate x{params.rate or 'max'}")
@@ -229,7 +232,10 @@ class PlantSimNode(GraphNode):
 
     def write_partial(self) -> None:
         if self.out is not None and self.vehicle.records:
-            write_summary(self.out, self.summary(complete=False)[1])
+            try:
+                write_summary(self.out, self.summary(complete=False)[1])
+            except OSError as exc:  # the disk filled up: the run goes on, the last whole summary stays
+                self.warn("output", f"cannot write {self.out / 'summary.json'}: {exc}")
 
     def finish(self) -> None:
         self.finished = True
