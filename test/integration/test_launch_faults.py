@@ -42,15 +42,16 @@ def bag_stamps(bag: Path) -> dict[str, list[float]]:
 
 
 def assert_recorded_from_the_start(bag: Path, steps: int) -> None:
+    """Every graph topic starts at t = 0, odometry has every step, each setpoint its odometry."""
     stamps = bag_stamps(bag)
+    firsts = {topic: values[0] for topic, values in stamps.items()}
     for topic in ("/clock", "/vehicle/odom", "/vehicle/battery", "/vehicle/genset_state", "/planning/local_path",
-                  "/planning/speed_profile", "/ems/velocity_forecast", "/ems/genset_setpoint", "/ems/decision"):
-        assert topic in stamps, f"{topic} not recorded: {sorted(stamps)}"
-        assert stamps[topic][0] == 0.0, f"{topic} starts at {stamps[topic][0]} s, not at t = 0"
+                  "/planning/local_path_speed_limits", "/planning/speed_profile", "/ems/velocity_forecast",
+                  "/ems/genset_setpoint", "/ems/decision"):
+        assert firsts.get(topic) == 0.0, f"{topic} does not start at t = 0: first stamps {firsts}"
     odom = set(stamps["/vehicle/odom"])
     assert {float(k) for k in range(steps)} <= odom, f"odometry steps missing: {sorted(odom)}"
-    setpoints = stamps["/ems/genset_setpoint"]
-    assert set(setpoints) <= odom and min(odom) <= setpoints[0], "a setpoint without the odometry it answers"
+    assert set(stamps["/ems/genset_setpoint"]) <= odom, "a setpoint without the odometry it answers"
 
 
 # ------------------------------------------------------------------ the recording starts with the graph
@@ -60,7 +61,7 @@ def test_recorded_bag_starts_at_t0(tmp_path: Path) -> None:
     proc = launch(out, "--scenario", SCENARIO, "--duration", str(steps), "--rate", "5", "--record",
                   str(tmp_path / "bag"), *MARKOV)
     assert proc.wait(timeout_s=180) == 0, proc.tail()
-    assert "bag_recorder subscribed to every topic" in (out / "logs" / "plant_sim.log").read_text()
+    assert "bag_recorder subscribed to every graph topic" in (out / "logs" / "plant_sim.log").read_text()
     assert_recorded_from_the_start(tmp_path / "bag", steps)
 
 

@@ -19,6 +19,7 @@ offers the same).
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from collections.abc import Callable
@@ -41,6 +42,7 @@ INFINITE_NS = 2**63 - 1
 INFINITE_BAG_TIME = QosTime(2147483647, 4294967295)  # how rosbag2 writes an infinite duration
 DRAIN_TIMEOUT_S = 2.0
 DRAIN_QUIET_S = 0.05
+READINESS_PERIOD_S = 0.1  # look for new matches (and topics) at least this often
 
 
 def bag_qos(profile: QoSProfile) -> Qos:
@@ -82,7 +84,8 @@ class BagRecorderNode(GraphNode):
         for topic in p.topics or [t for t in GRAPH_TOPICS if t not in self.exclude]:
             if topic in GRAPH_TOPICS:
                 self._subscribe(topic, GRAPH_TOPICS[topic], self._qos(topic in LATCHED_TOPICS))
-        self.wall_timer(p.discovery_period_s, self._discover)
+        self.last_matched: dict[str, int] = {}
+        self.wall_timer(min(p.discovery_period_s, READINESS_PERIOD_S), self._discover)
         if p.flush_period_s > 0:
             self.wall_timer(p.flush_period_s, self.bag.flush)
         self._discover()
@@ -118,7 +121,15 @@ class BagRecorderNode(GraphNode):
         self.subs[topic] = self.create_subscription(cls, topic, cast(Callable[[Any], None], on_message), qos, raw=True)
 
     def _discover(self) -> None:
-        """Subscribe newly seen topics; adapt QoS to the publishers (module docstring)."""
+        """Subscribe newly seen topics; adapt QoS to the publishers (module docstring); when a
+        subscription matched more or fewer publishers, say so on /diagnostics at once (readiness)."""
+        self._update_topics()
+        matched = self.matched_publishers()
+        if matched != self.last_matched:
+            self.last_matched = matched
+            self._publish_diagnostics()
+
+    def _update_topics(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             if topic in self.skipped or len(types) != 1:
                 continue
@@ -153,8 +164,14 @@ class BagRecorderNode(GraphNode):
         self.bag.write(topic, time_ns, data)
         self.received[topic] += 1
 
+    def matched_publishers(self) -> dict[str, int]:
+        """Readiness: per recorded topic, how many publishers its subscription has matched (a node that
+        starts a run waits until these cover every publisher it sees: plant_sim ``wait_for_nodes``)."""
+        return {topic: sub.get_publisher_count() for topic, sub in sorted(self.subs.items())}
+
     def diagnostic_values(self) -> dict[str, object]:
-        return {"topics": len(self.subs), "messages": sum(self.received.values())}
+        return {"topics": len(self.subs), "messages": sum(self.received.values()),
+                "matched_publishers": json.dumps(self.matched_publishers(), separators=(",", ":"))}
 
     def drain(self, executor: SingleThreadedExecutor) -> None:
         """Take what the middleware already delivered, until a quiet 50 ms or DRAIN_TIMEOUT_S."""

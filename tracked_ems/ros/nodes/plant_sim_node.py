@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 from tracked_ems.cli.graph_report import charge_value_of_config, run_summary, write_run, write_summary
 from tracked_ems.ems.controller import plan_horizon_steps
@@ -80,6 +80,10 @@ class PlantSimNode(GraphNode):
         self.log.info(f"{scenario.name}: {type(self.vehicle.driver).__name__}, dt {params.dt_s} s, "
                       f"rate x{params.rate or 'max'}")
         self.started = False  # step 0 sent (after the recorder, if any, is subscribed)
+        self.recorder_matched: dict[str, dict[str, int]] = {}  # wait_for_nodes: matched publishers per topic
+        if params.wait_for_nodes:
+            self.readiness_sub = self.subscribe(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, self.on_diagnostics,
+                                                topics.QOS_DIAGNOSTICS)
         self.ready_by = time.monotonic() + params.startup_wait_s
         self.ready_timer = self.wall_timer(READY_POLL_S, self.start_when_ready)
         self.start_when_ready()
@@ -101,24 +105,54 @@ class PlantSimNode(GraphNode):
             self.exit_code, self.finished = 2, True
             return
         if self.params.wait_for_nodes:
-            self.log.info(f"{', '.join(self.params.wait_for_nodes)} subscribed to every topic plant_sim publishes")
+            self.log.info(f"{', '.join(self.params.wait_for_nodes)} subscribed to every graph topic and matched "
+                          "every publisher: starting")
+            self.destroy_subscription(self.readiness_sub)
         self.started = True
         self.send_inputs(first=True)
 
     def unmatched(self) -> list[str]:
-        """What ``wait_for_nodes`` still lack: ``"<node> not on <topic>"`` or ``"<topic> not matched"``."""
+        """What ``wait_for_nodes`` (recorders) still lack before step 0, as phrases: a subscription on a
+        graph topic; on the topics plant_sim publishes, the match of each; on every graph topic, the
+        match of every publisher plant_sim sees (as the recorder reports on /diagnostics); and the
+        graph's answers (setpoint, decision, forecast, profile on a path) need their publishers up."""
         if not self.params.wait_for_nodes:
             return []
-        pubs = [self.clock_pub, self.odom_pub, self.battery_pub, self.genset_pub, self.path_pub, self.limits_pub,
-                self._diag_pub, *([self.profile_pub] if self.profile_pub is not None else [])]
+        pubs = {pub.topic_name: pub for pub in (self.clock_pub, self.odom_pub, self.battery_pub, self.genset_pub,
+                                                self.path_pub, self.limits_pub, self._diag_pub, self.profile_pub)
+                if pub is not None}
+        answers = {topics.TOPIC_SETPOINT, topics.TOPIC_DECISION, topics.TOPIC_FORECAST}
+        if self.vehicle.follows_planner:
+            answers.add(topics.TOPIC_PROFILE)
         missing = []
-        for pub in pubs:
-            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+        for topic in topics.GRAPH:
+            infos = self.get_subscriptions_info_by_topic(topic)
             nodes = {info.node_name for info in infos}
-            missing += [f"{name} not on {pub.topic_name}" for name in self.params.wait_for_nodes if name not in nodes]
-            if pub.get_subscription_count() < len(infos):
-                missing.append(f"{pub.topic_name} not matched")
+            publishers = self.count_publishers(topic)
+            if topic in answers and not publishers:
+                missing.append(f"no publisher on {topic} yet")
+            for name in self.params.wait_for_nodes:
+                if name not in nodes:
+                    missing.append(f"{name} not on {topic}")
+                elif topic != topics.TOPIC_DIAGNOSTICS and self.matched(name, topic) < publishers:
+                    missing.append(f"{name} has not matched every publisher of {topic}")
+            if topic in pubs and pubs[topic].get_subscription_count() < len(infos):
+                missing.append(f"{topic} not matched")
         return missing
+
+    def matched(self, node: str, topic: str) -> int:
+        return self.recorder_matched.get(node, {}).get(topic, 0)
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """The readiness of ``wait_for_nodes``: their ``matched_publishers`` per topic."""
+        for status in msg.status:
+            name = str(status.name).removeprefix("tracked_ems/")
+            if name in self.params.wait_for_nodes:
+                value = next((kv.value for kv in status.values if kv.key == "matched_publishers"), "{}")
+                try:
+                    self.recorder_matched[name] = {str(k): int(v) for k, v in json.loads(value).items()}
+                except (ValueError, AttributeError, TypeError):
+                    raise InputError(f"{status.name}: matched_publishers is not a JSON object of counts") from None
 
     # ---------------------------------------------------------------- inputs of the current step
     def send_inputs(self, first: bool = False) -> None:
