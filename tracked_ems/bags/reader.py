@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Collection, Iterable, Iterator, Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -22,7 +23,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys.store import Typestore
 
 from tracked_ems.bags.bagdir import mcap_files
-from tracked_ems.bags.mcap_records import MAGIC, McapIndex, Truncation, read_index, scan
+from tracked_ems.bags.mcap_records import MAGIC, McapIndex, Truncation, check_against, read_index, scan
 from tracked_ems.bags.schemas import decoder_store
 from tracked_ems.bags.typestore import build_typestore
 from tracked_ems.errors import InputError
@@ -113,8 +114,16 @@ class McapFile:
             for cid, time_ns, data in scan(f, self._data_start, self.total_bytes, index, (wanted, start_ns, end_ns)):
                 topic, msgtype = names[cid]
                 yield RawMessage(topic, time_ns, data, msgtype)
-        if index.truncation is not None and self._index.truncation is None:
-            self._index.truncation = index.truncation  # damage the summary did not show
+        if self._index.truncation is not None:
+            return
+        whole = start_ns <= ALL_TIME[0] and end_ns >= ALL_TIME[1]
+        if index.truncation is None and whole and (mismatch := check_against(self._index, index)):
+            index.truncation = Truncation(self.total_bytes, self.total_bytes, mismatch, kind="damaged")
+        if index.truncation is not None:  # damage the summary did not show
+            self._index.truncation = index.truncation
+            if whole:  # what was read, not what the summary promised
+                self._index.counts = {cid: index.counts.get(cid, 0) for cid in self._index.channels}
+                self._index.start_ns, self._index.end_ns = index.start_ns, index.end_ns
             self._topics = None
 
     def messages(self, topics: Collection[str] | None, start_ns: int, end_ns: int) -> Iterator[tuple[str, int, Any]]:
@@ -172,21 +181,32 @@ class BagReader:
         return [f.mcap_path for f in self.files]
 
     @property
+    def readable_files(self) -> list[McapFile]:
+        """The files read: up to and including the first damaged one, so that a damaged
+        split bag still gives a prefix (known damage; more may show while reading)."""
+        out: list[McapFile] = []
+        for part in self.files:
+            out.append(part)
+            if part.truncation is not None:
+                break
+        return out
+
+    @property
     def topics(self) -> dict[str, TopicInfo]:
         """Every topic in the bag (by name) with its type and message count."""
-        return _merged(info for part in self.files for info in part.topics.values())
+        return _merged(info for part in self.readable_files for info in part.topics.values())
 
     @property
     def message_count(self) -> int:
-        return sum(f.message_count for f in self.files)
+        return sum(f.message_count for f in self.readable_files)
 
     @property
     def start_ns(self) -> int:
-        return min((f.start_ns for f in self.files if f.message_count), default=0)
+        return min((f.start_ns for f in self.readable_files if f.message_count), default=0)
 
     @property
     def end_ns(self) -> int:
-        return max((f.end_ns for f in self.files if f.message_count), default=0)
+        return max((f.end_ns for f in self.readable_files if f.message_count), default=0)
 
     @property
     def truncation(self) -> Truncation | None:
@@ -242,10 +262,17 @@ class BagReader:
             held = None if topics is None else [t for t in topics if t in part.topics]
             if held is None or held:
                 yield part, held, lo, hi
+            if part.truncation is not None:  # damaged (found now or at open): the prefix ends here
+                return
 
 
 def _offered_qos(channel: Channel) -> tuple[Qos, ...]:
-    text = channel.metadata.get("offered_qos_profiles", "")
+    return _parsed_qos(channel.metadata.get("offered_qos_profiles", ""))
+
+
+@lru_cache(maxsize=256)
+def _parsed_qos(text: str) -> tuple[Qos, ...]:
+    """rosbags' QoS YAML parse, once per distinct text (YAML is slow; bags repeat the same few)."""
     try:
         return tuple(parse_qos(text)) if text else ()
     except Exception:  # rosbags ReaderError on malformed YAML: QoS is advisory

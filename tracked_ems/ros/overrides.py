@@ -9,8 +9,8 @@ the parameter's ROS type (as ROS reads ``-p``: the value is YAML; a double needs
 an integer none); else prints ``launch_graph: --set ...: what is wrong`` and exits 2. The node
 itself still checks the range and the dataclass's own rules at start (exit 2, the launcher names
 it). What each node declares: its file's sections in ``config.PARAMETER_FILES`` (section ``x`` ->
-parameters ``x.<field>``), the types of the configured values, plus rclpy's ``use_sim_time`` and
-``start_type_description_service``.
+parameters ``x.<field>``), the types of the configured values, plus the node base's ``stamps.*``
+(tracked_ems.streams.StampPolicy) and rclpy's ``use_sim_time`` and ``start_type_description_service``.
 """
 
 from __future__ import annotations
@@ -31,8 +31,11 @@ LAUNCHED_NODES = ("plant_sim", "speed_planner", "velocity_predictor", "ems")
 def declared_parameters(node: str) -> dict[str, Any]:
     """``{parameter name: configured value}`` of a launched node (the value gives the ROS type)."""
     from tracked_ems.config import PARAMETER_FILES, load_params
+    from tracked_ems.streams import StampPolicy
 
     out: dict[str, Any] = {"use_sim_time": False, "start_type_description_service": True}  # rclpy's own
+    stamps = StampPolicy()  # every GraphNode's own group (ros.node)
+    out.update({f"stamps.{f.name}": getattr(stamps, f.name) for f in fields(StampPolicy)})
     for section, target in PARAMETER_FILES[node].items():
         module, _, name = target.partition(":")
         cls = getattr(importlib.import_module(module), name)

@@ -19,7 +19,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 
-from tracked_ems.errors import InputError
+from tracked_ems.ems.plausibility import check_odometry
+from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PredictorParams, load_predictor_params
@@ -27,8 +28,6 @@ from tracked_ems.prediction.registry import load_predictor
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import (
-    PREDICTOR_SPECS,
-    TIMING_SPECS,
     DataclassParameters,
     NodeTiming,
     load_node_timing,
@@ -42,8 +41,8 @@ TORCH_THREADS = 1
 class VelocityPredictorNode(GraphNode):
     def __init__(self) -> None:
         super().__init__("velocity_predictor")
-        self.params = self.parameters(PredictorParams, load_predictor_params(), PREDICTOR_SPECS)
-        self.timing = self.parameters(NodeTiming, load_node_timing("velocity_predictor"), TIMING_SPECS, prefix="node.")
+        self.params = self.parameters(PredictorParams, load_predictor_params())
+        self.timing = self.parameters(NodeTiming, load_node_timing("velocity_predictor"), prefix="node.")
         self.predictor: Predictor = self._load()
         self.history: deque[tuple[float, float]] = deque(maxlen=self.params.history_steps)
         self.profile: convert.ProfileSample | None = None
@@ -75,23 +74,24 @@ class VelocityPredictorNode(GraphNode):
 
     def on_odom(self, msg: Odometry) -> None:
         odom = convert.odom_from_msg(msg)
+        self.check_stamp(topics.TOPIC_ODOM, odom.t_s)
+        check_odometry(odom.v_mps, odom.yaw_rate_radps, V_MAX_MPS)
         tolerance_s = convert.STAMP_TOLERANCE_S
         if self.history:
             last_t = self.history[-1][0]
-            if odom.t_s < last_t - tolerance_s:
-                raise InputError(f"odometry stamp {odom.t_s:.3f} s is before the last sample's {last_t:.3f} s")
-            if odom.t_s < last_t + self.params.dt_s - tolerance_s:
+            if odom.t_s < last_t - tolerance_s:  # the stream re-anchored behind a refused outlier
+                self.history.clear()
+            elif odom.t_s < last_t + self.params.dt_s - tolerance_s:
                 if self.last is not None and abs(self.last[0] - odom.t_s) <= tolerance_s:
                     self.publish(self.pub, self.last[1])  # the same sample again: resend its forecast
                 return
-        self.history.append((odom.t_s, odom.v_mps))
+        self.history.append((odom.t_s, odom.speed_mps))
         self.pending = (odom.t_s, time.monotonic())
         self.try_forecast()
 
     def on_profile(self, msg: SpeedProfile) -> None:
         sample = convert.speed_profile_from_msg(msg)
-        if self.profile is not None and sample.t_s < self.profile.t_s - convert.STAMP_TOLERANCE_S:
-            raise InputError(f"speed profile stamp {sample.t_s:.3f} s is before the last {self.profile.t_s:.3f} s")
+        self.check_stamp(topics.TOPIC_PROFILE, sample.t_s)
         self.profile, self.profile_seen = sample, True
         self.try_forecast()
 
