@@ -146,7 +146,7 @@ def test_odom_from_msg(head: Any, x: float, y: float, qz: float, qw: float, v: f
     sample = outcome(convert.odom_from_msg, msg)
     if sample is not None:
         assert finite(sample.t_s, sample.x_m, sample.y_m, sample.yaw_rad, sample.v_mps, sample.yaw_rate_radps)
-        assert sample.v_mps >= 0.0
+        assert sample.speed_mps == abs(sample.v_mps)  # v signed: negative while reversing
 
 
 @EXAMPLES
