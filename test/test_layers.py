@@ -109,3 +109,13 @@ def test_the_bottom_imports_nothing_of_the_package_above_it(module: str) -> None
     bottom = ("tracked_ems.errors", "tracked_ems.config", "tracked_ems.tables")
     ours = {i for i in imports_by_module()[module] if i.startswith("tracked_ems.")}
     assert {i for i in ours if not any(i == b or i.startswith(b + ".") for b in bottom)} == set()
+
+
+def test_ros_does_not_import_the_layers_above_it() -> None:
+    """ros sits under replay, cli and benchmarks (DESIGN: cli/benchmarks -> replay -> ros -> bags)."""
+    assert offending(("ros",), ("tracked_ems.cli", "tracked_ems.replay", "tracked_ems.benchmarks")) == {}
+
+
+def test_bags_do_not_import_the_layers_above_them() -> None:
+    assert offending(("bags",), ("tracked_ems.cli", "tracked_ems.replay", "tracked_ems.benchmarks",
+                                 "tracked_ems.experiments", "tracked_ems.sim")) == {}

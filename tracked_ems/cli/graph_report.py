@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -22,52 +21,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from tracked_ems.cli.common import write_json  # noqa: E402
-from tracked_ems.ems.mpc import charge_value_g_per_soc, load_mpc_params  # noqa: E402
-from tracked_ems.model.powertrain import Powertrain  # noqa: E402
-from tracked_ems.sim.closed_loop import RunResult  # noqa: E402
-from tracked_ems.sim.report import write_trace_csv  # noqa: E402
 from tracked_ems.tables import read_table  # noqa: E402
 
 MODES = ("mpc", "fallback_rule", "best_effort", "hold", "safe_idle")
-
-
-def charge_value_of_config(powertrain: Powertrain) -> float:
-    """The fuel value of charge the EMS's MPC uses (config/ems.yaml mpc, else derived), for fuel_equiv_g."""
-    return load_mpc_params().charge_value_g_per_soc or charge_value_g_per_soc(powertrain)
-
-
-def run_summary(result: RunResult, response_s: list[float], dt_s: float, rate: float, stepping_wall_s: float,
-                extra: dict[str, Any]) -> dict[str, Any]:
-    """The offline loop's summary keys (tracked-ems simulate) plus the graph's: latency (odometry
-    publish to setpoint back, step 0 left out: it waits for start-up), late steps at ``rate``."""
-    summary = result.summary()
-    response = np.array(response_s[1:] if len(response_s) > 1 else response_s or [0.0])
-    period_wall = dt_s / rate if rate > 0 else float("inf")
-    summary.update({
-        "rate": rate, "stepping_wall_s": stepping_wall_s,
-        "latency_p50_s": float(np.median(response)), "latency_p99_s": float(np.percentile(response, 99)),
-        "latency_max_s": float(response.max()), "late_steps": int(np.sum(response > period_wall)),
-        "latency_s": [round(float(r), 6) for r in response_s], "setpoint_timeouts": 0, "own_plan_steps": 0, **extra,
-    })
-    return summary
-
-
-def write_summary(out: Path, summary: dict[str, Any]) -> None:
-    """summary.json, atomically: written beside it, then renamed into place (a run killed while
-    writing keeps the last whole one)."""
-    tmp = out / f".summary.json.tmp{os.getpid()}"
-    try:
-        write_json(tmp, summary)
-        os.replace(tmp, out / "summary.json")
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def write_run(out: Path, result: RunResult, summary: dict[str, Any]) -> None:
-    """The run's summary.json and trace.csv, each replaced atomically."""
-    write_trace_csv(result, out / "trace.csv")
-    write_summary(out, summary)
 
 
 def read_trace(path: Path) -> dict[str, np.ndarray]:

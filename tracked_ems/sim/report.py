@@ -1,4 +1,5 @@
-"""Traces and summaries of a run as files: the CSV trace of the command-line contract.
+"""Traces and summaries of a run as files: the CSV trace of the command-line contract, the one
+JSON writer, and the node graph's summary.json (written atomically as the run goes).
 
 ``write_trace_csv`` writes a finished run at once (atomically: a reader never sees half a file);
 ``TraceAppender`` writes a running one row by row, each row flushed, so a process killed at any
@@ -8,12 +9,18 @@ moment leaves a valid prefix of the trace (the node graph's plant simulator).
 from __future__ import annotations
 
 import csv
+import json
+import math
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
+import numpy as np
+
+from tracked_ems.ems.mpc import charge_value_g_per_soc, load_mpc_params
 from tracked_ems.ems.strategy import Mode
+from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.plant import StepRecord
 
@@ -89,3 +96,63 @@ class TraceAppender:
         if self._handle is not None:
             self._handle.close()
             self._handle = None
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # NaN, inf, -inf: JSON has no such numbers
+    return value
+
+
+def write_json(path: str | Path, payload: dict[str, Any]) -> None:
+    """Write ``payload`` as indented JSON (numpy values converted; NaN, inf and -inf as
+    null, so the file stays valid JSON), creating folders."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(_jsonable(payload), indent=1, allow_nan=False) + "\n")
+
+
+def charge_value_of_config(powertrain: Powertrain) -> float:
+    """The fuel value of charge the EMS's MPC uses (config/ems.yaml mpc, else derived), for fuel_equiv_g."""
+    return load_mpc_params().charge_value_g_per_soc or charge_value_g_per_soc(powertrain)
+
+
+def run_summary(result: RunResult, response_s: list[float], dt_s: float, rate: float, stepping_wall_s: float,
+                extra: dict[str, Any]) -> dict[str, Any]:
+    """The offline loop's summary keys (tracked-ems simulate) plus the graph's: latency (odometry
+    publish to setpoint back, step 0 left out: it waits for start-up), late steps at ``rate``."""
+    summary = result.summary()
+    response = np.array(response_s[1:] if len(response_s) > 1 else response_s or [0.0])
+    period_wall = dt_s / rate if rate > 0 else float("inf")
+    summary.update({
+        "rate": rate, "stepping_wall_s": stepping_wall_s,
+        "latency_p50_s": float(np.median(response)), "latency_p99_s": float(np.percentile(response, 99)),
+        "latency_max_s": float(response.max()), "late_steps": int(np.sum(response > period_wall)),
+        "latency_s": [round(float(r), 6) for r in response_s], "setpoint_timeouts": 0, "own_plan_steps": 0, **extra,
+    })
+    return summary
+
+
+def write_summary(out: Path, summary: dict[str, Any]) -> None:
+    """summary.json, atomically: written beside it, then renamed into place (a run killed while
+    writing keeps the last whole one)."""
+    tmp = out / f".summary.json.tmp{os.getpid()}"
+    try:
+        write_json(tmp, summary)
+        os.replace(tmp, out / "summary.json")
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_run(out: Path, result: RunResult, summary: dict[str, Any]) -> None:
+    """The run's summary.json and trace.csv, each replaced atomically."""
+    write_trace_csv(result, out / "trace.csv")
+    write_summary(out, summary)

@@ -22,16 +22,22 @@ from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-from tracked_ems.cli.graph_report import charge_value_of_config, run_summary, write_run, write_summary
 from tracked_ems.ems.controller import plan_horizon_steps
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
+from tracked_ems.ros.readiness import Readiness
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.lockstep import Action, LockstepTiming, LockstepVehicle, StepWait
-from tracked_ems.sim.report import TraceAppender
+from tracked_ems.sim.report import (
+    TraceAppender,
+    charge_value_of_config,
+    run_summary,
+    write_run,
+    write_summary,
+)
 from tracked_ems.sim.scenario import load_scenario
 from tracked_ems_msgs.msg import GensetSetpoint as SetpointMsg
 from tracked_ems_msgs.msg import SpeedProfile
@@ -80,10 +86,10 @@ class PlantSimNode(GraphNode):
         self.log.info(f"{scenario.name}: {type(self.vehicle.driver).__name__}, dt {params.dt_s} s, "
                       f"rate x{params.rate or 'max'}")
         self.started = False  # step 0 sent (after the recorder, if any, is subscribed)
-        self.recorder_matched: dict[str, dict[str, int]] = {}  # wait_for_nodes: matched publishers per topic
+        self.readiness = Readiness(self, params.wait_for_nodes)
         if params.wait_for_nodes:
-            self.readiness_sub = self.subscribe(DiagnosticArray, topics.TOPIC_DIAGNOSTICS, self.on_diagnostics,
-                                                topics.QOS_DIAGNOSTICS)
+            self.readiness_sub = self.subscribe(DiagnosticArray, topics.TOPIC_DIAGNOSTICS,
+                                                self.readiness.on_diagnostics, topics.QOS_DIAGNOSTICS)
         self.ready_by = time.monotonic() + params.startup_wait_s
         self.ready_timer = self.wall_timer(READY_POLL_S, self.start_when_ready)
         self.start_when_ready()
@@ -112,47 +118,15 @@ class PlantSimNode(GraphNode):
         self.send_inputs(first=True)
 
     def unmatched(self) -> list[str]:
-        """What ``wait_for_nodes`` (recorders) still lack before step 0, as phrases: a subscription on a
-        graph topic; on the topics plant_sim publishes, the match of each; on every graph topic, the
-        match of every publisher plant_sim sees (as the recorder reports on /diagnostics); and the
-        graph's answers (setpoint, decision, forecast, profile on a path) need their publishers up."""
-        if not self.params.wait_for_nodes:
-            return []
-        pubs = {pub.topic_name: pub for pub in (self.clock_pub, self.odom_pub, self.battery_pub, self.genset_pub,
-                                                self.path_pub, self.limits_pub, self._diag_pub, self.profile_pub)
-                if pub is not None}
+        """What the recorders still lack before step 0 (tracked_ems.ros.readiness); the graph's answers
+        (setpoint, decision, forecast, the profile on a path) need their publishers up."""
+        own = {pub.topic_name: pub for pub in (self.clock_pub, self.odom_pub, self.battery_pub, self.genset_pub,
+                                               self.path_pub, self.limits_pub, self._diag_pub, self.profile_pub)
+               if pub is not None}
         answers = {topics.TOPIC_SETPOINT, topics.TOPIC_DECISION, topics.TOPIC_FORECAST}
         if self.vehicle.follows_planner:
             answers.add(topics.TOPIC_PROFILE)
-        missing = []
-        for topic in topics.GRAPH:
-            infos = self.get_subscriptions_info_by_topic(topic)
-            nodes = {info.node_name for info in infos}
-            publishers = self.count_publishers(topic)
-            if topic in answers and not publishers:
-                missing.append(f"no publisher on {topic} yet")
-            for name in self.params.wait_for_nodes:
-                if name not in nodes:
-                    missing.append(f"{name} not on {topic}")
-                elif topic != topics.TOPIC_DIAGNOSTICS and self.matched(name, topic) < publishers:
-                    missing.append(f"{name} has not matched every publisher of {topic}")
-            if topic in pubs and pubs[topic].get_subscription_count() < len(infos):
-                missing.append(f"{topic} not matched")
-        return missing
-
-    def matched(self, node: str, topic: str) -> int:
-        return self.recorder_matched.get(node, {}).get(topic, 0)
-
-    def on_diagnostics(self, msg: DiagnosticArray) -> None:
-        """The readiness of ``wait_for_nodes``: their ``matched_publishers`` per topic."""
-        for status in msg.status:
-            name = str(status.name).removeprefix("tracked_ems/")
-            if name in self.params.wait_for_nodes:
-                value = next((kv.value for kv in status.values if kv.key == "matched_publishers"), "{}")
-                try:
-                    self.recorder_matched[name] = {str(k): int(v) for k, v in json.loads(value).items()}
-                except (ValueError, AttributeError, TypeError):
-                    raise InputError(f"{status.name}: matched_publishers is not a JSON object of counts") from None
+        return self.readiness.missing(own, answers)
 
     # ---------------------------------------------------------------- inputs of the current step
     def send_inputs(self, first: bool = False) -> None:
