@@ -114,3 +114,16 @@ def test_a_stream_refused_for_long_is_an_error_in_diagnostics() -> None:
                    112 * NS)
         ems._publish_diagnostics()
         assert graph.outputs[topics.TOPIC_DIAGNOSTICS][-1].status[0].level != DiagnosticStatus.ERROR
+
+
+def test_a_headless_graph_leaves_the_callers_discovery_range_alone() -> None:
+    """The in-process replay turns discovery off for its own context only: the test session's child
+    processes (and a user's) still need LOCALHOST discovery after it."""
+    import os
+
+    from tracked_ems.replay.headless import HeadlessGraph
+
+    before = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    with HeadlessGraph():
+        assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == before
+    assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == before

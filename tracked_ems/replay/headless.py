@@ -38,8 +38,17 @@ class HeadlessGraph:
 
         if ok():
             raise RuntimeError("HeadlessGraph needs rclpy's default context for itself (already initialised)")
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"  # belt and braces: publish is captured anyway
-        rclpy.init(args=["replay", "--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+        # belt and braces (publish is captured anyway): no discovery for this context, which rcl reads
+        # at init; the caller's environment is left as it was (its child processes need discovery)
+        before = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"
+        try:
+            rclpy.init(args=["replay", "--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+        finally:
+            if before is None:
+                os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+            else:
+                os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = before
         self.queue: deque[tuple[str, Any]] = deque()
         self.outputs: dict[str, list[Any]] = {}  # what the nodes published, by topic
         queue, outputs = self.queue, self.outputs
