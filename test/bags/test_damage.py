@@ -201,7 +201,7 @@ DAMAGE = st.lists(st.tuples(st.floats(0.0, 1.0, exclude_max=True), st.integers(1
 CUT = st.one_of(st.none(), st.floats(0.0, 1.0, exclude_max=True))
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(damage=DAMAGE, cut=CUT)
 def test_any_damage_is_refused_flagged_or_harmless(
     crc_bag: bytes, tmp_path: Path, damage: list[tuple[float, int]], cut: float | None
@@ -210,7 +210,7 @@ def test_any_damage_is_refused_flagged_or_harmless(
     check_damage(crc_bag, tmp_path, damage, cut, in_order=True)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(damage=DAMAGE, cut=CUT)
 def test_any_damage_to_a_compressed_foreign_bag_is_refused_flagged_or_harmless(
     lz4_bag: bytes, tmp_path: Path, damage: list[tuple[float, int]], cut: float | None

@@ -95,12 +95,18 @@ def test_poisoned_inputs_are_refused_alone_and_setpoints_stay_inside(tmp_path: P
 
 
 def test_a_stream_refused_for_long_is_an_error_in_diagnostics() -> None:
+    """Also: the headless graph turns discovery off for its own context only (the session's child
+    processes, and a user's, still need LOCALHOST discovery after it)."""
+    import os
+
     from diagnostic_msgs.msg import DiagnosticStatus
 
     from tracked_ems.replay.headless import HeadlessGraph
     from tracked_ems.ros import convert
 
+    discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
     with HeadlessGraph(["-p", "ems:stamps.reanchor_after:=1000"]) as graph:
+        assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == discovery
         ems = next(node for node in graph.nodes if node.get_name() == "ems")
         graph.feed(topics.TOPIC_ODOM, convert.odom_msg(100.0, 0.0, 0.0, 0.0, 1.0, 0.0, "map", "base_link"),
                    100 * NS)
@@ -114,16 +120,4 @@ def test_a_stream_refused_for_long_is_an_error_in_diagnostics() -> None:
                    112 * NS)
         ems._publish_diagnostics()
         assert graph.outputs[topics.TOPIC_DIAGNOSTICS][-1].status[0].level != DiagnosticStatus.ERROR
-
-
-def test_a_headless_graph_leaves_the_callers_discovery_range_alone() -> None:
-    """The in-process replay turns discovery off for its own context only: the test session's child
-    processes (and a user's) still need LOCALHOST discovery after it."""
-    import os
-
-    from tracked_ems.replay.headless import HeadlessGraph
-
-    before = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
-    with HeadlessGraph():
-        assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == before
-    assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == before
+    assert os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == discovery

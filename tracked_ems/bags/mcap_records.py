@@ -299,7 +299,7 @@ def _chunk_records(
             data = _decompress(data, compression, usize)
         except InputError as exc:
             return [], 0, str(exc)
-        except (zstd.ZstdError, RuntimeError, ValueError, MemoryError) as exc:  # lz4: RuntimeError
+        except (zstd.ZstdError, RuntimeError, ValueError, OverflowError, MemoryError) as exc:  # lz4: RuntimeError
             return [], 0, f"chunk does not decompress ({_error_text(exc)})"
         if crc and zlib.crc32(data) != crc:
             return [], 0, "chunk checksum mismatch"
@@ -324,7 +324,12 @@ def _chunk_records(
     return out, (data_at + consumed if cut else len(body)), damage
 
 
+MAX_CHUNK_BYTES = 1 << 31  # a chunk header claiming more is damage (lz4 cannot even be asked for it)
+
+
 def _decompress(data: bytes, compression: str, size: int) -> bytes:
+    if not 0 <= size <= MAX_CHUNK_BYTES:
+        raise InputError(f"chunk header claims {size} bytes uncompressed")
     if compression == "":
         raw = data
     elif compression in ("zstd", "lz4"):
