@@ -119,3 +119,18 @@ def test_ros_does_not_import_the_layers_above_it() -> None:
 def test_bags_do_not_import_the_layers_above_them() -> None:
     assert offending(("bags",), ("tracked_ems.cli", "tracked_ems.replay", "tracked_ems.benchmarks",
                                  "tracked_ems.experiments", "tracked_ems.sim")) == {}
+
+
+def test_topic_names_are_written_only_in_ros_topics() -> None:
+    """Every graph topic name is a string literal in tracked_ems/ros/topics.py and nowhere else."""
+    from tracked_ems.ros.topics import GRAPH, INFRASTRUCTURE_TOPICS
+
+    names = set(GRAPH) | set(INFRASTRUCTURE_TOPICS)
+    found = {}
+    for path in PACKAGE.rglob("*.py"):
+        if path.relative_to(PACKAGE).as_posix() == "ros/topics.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and node.value in names:
+                found.setdefault(path.relative_to(PACKAGE).as_posix(), set()).add(node.value)
+    assert found == {}

@@ -138,6 +138,7 @@ def live_replay(bag: Path, window_s: float, rate: float, workdir: Path) -> dict[
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.utilities import try_shutdown
 
+    from tracked_ems.ros import topics
     from tracked_ems_msgs.msg import GensetSetpoint
 
     env = _ros_env()
@@ -159,8 +160,8 @@ def live_replay(bag: Path, window_s: float, rate: float, workdir: Path) -> dict[
 
             return on_msg
 
-        setpoints_sub = probe.create_subscription(GensetSetpoint, "/ems/genset_setpoint", arrived("setpoint"), qos)
-        probe.create_subscription(Odometry, "/vehicle/odom", arrived("odom"), qos)
+        setpoints_sub = probe.create_subscription(GensetSetpoint, topics.TOPIC_SETPOINT, arrived("setpoint"), qos)
+        probe.create_subscription(Odometry, topics.TOPIC_ODOM, arrived("odom"), qos)
         root = Path(__file__).resolve().parents[2]
         for name in nodes:
             log = (workdir / f"{name}.log").open("wb")

@@ -23,8 +23,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tracked_ems.ros.topics import INFRASTRUCTURE_TOPICS, TOPIC_PROFILE
+
 ROOT = Path(__file__).resolve().parents[2]
-EXCLUDED = ("/rosout", "/parameter_events", "/planning/speed_profile")
+# not recorded: infrastructure, and the profile (the planner makes it again on replay)
+EXCLUDED = (*INFRASTRUCTURE_TOPICS, TOPIC_PROFILE)
 
 
 def process_cpu_s(pid: int) -> float:
