@@ -10,7 +10,7 @@ ems:
       power_points: 41
     mpc:
       horizon_steps: 5
-      cost: terminal
+      cost: route
       soc_points: 21
       charge_value_g_per_soc: 0.0
       soc_pull_g_per_soc2: 20000.0

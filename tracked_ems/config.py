@@ -145,6 +145,10 @@ PARAMETER_FILES: dict[str, dict[str, str]] = {
         "supervisor": "tracked_ems.ems.supervisor:SupervisorParams",
         "node": "tracked_ems.ros.parameters:NodeTiming",
     },
+    "energy_planner": {
+        "charge_plan": "tracked_ems.ems.charge_plan:ChargePlanParams",
+        "node": "tracked_ems.ros.parameters:NodeTiming",
+    },
     "global_dp": {"global_dp": "tracked_ems.ems.global_dp:GlobalDpParams"},
     "plant_sim": {"": "tracked_ems.ros.parameters:PlantSimParams"},
 }

@@ -23,4 +23,4 @@ def test_table_lists_every_section_with_units_and_ranges(capsys) -> None:  # typ
     assert "| `mpc.report_plan` | `true` |" in out
     assert "| `v_max_mps` | `8.0` | m/s | (0, 50] |" in out
     assert "| `node.input_wait_s` | `0.3` | s | [0, 600] |" in out
-    assert out.count("`config/") == 7
+    assert out.count("`config/") == 8

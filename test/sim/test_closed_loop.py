@@ -46,8 +46,8 @@ def short_drive() -> Drive:
 def test_offline_loop_equals_the_controller_called_step_by_step() -> None:
     drive = short_drive()
     assert drive.preview is not None  # a path: the route's road is previewed
-    result = run_mpc(drive, PT, "planned")
-    params = replace(load_mpc_params(), report_plan=False)
+    result = run_mpc(drive, PT, "planned", replace(load_mpc_params(), cost="terminal"))
+    params = replace(load_mpc_params(), report_plan=False, cost="terminal")
     dt = drive.dt_s
     ctl = EmsController(PT, Mpc(PT, params, load_dp_grid(), dt), PowerFollowingRule(PT.genset),
                         SupervisorParams(control_period_s=dt), params.horizon_steps, flag_slow_solves=False)

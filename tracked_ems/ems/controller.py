@@ -13,6 +13,13 @@ Two inputs exist only offline and say what the offline loop knows that the node 
 whole route's nominal road with the vehicle's arc length on it (:class:`RoutePosition`; the node
 previews the road from the profile's points instead) and a forecast of the demand itself (the
 oracle's true demand, :attr:`ForecastInput.p_req_w`).
+
+With a route charge plan (:class:`~tracked_ems.ems.charge_plan.ChargePlan`, made by the energy
+planner), the controller keeps the vehicle's position on the route by odometry from the plan's
+stamp and hands the strategy the plan's cost-to-go where the horizon is predicted to end; a plan
+that is stale, from the future or made before the odometry it can be placed on is not used, and
+the decision's reason says so. It also keeps the slow ground-resistance estimate the planner
+needs (:attr:`EmsController.ground_resistance`).
 """
 
 from __future__ import annotations
@@ -24,8 +31,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.ems.charge_plan import ChargePlan
 from tracked_ems.ems.envelope import SetpointEnvelope
 from tracked_ems.ems.forecast import (
+    GroundResistance,
     RoadEstimate,
     RoadPoints,
     RoadPreview,
@@ -35,7 +44,7 @@ from tracked_ems.ems.forecast import (
     step_distance_m,
 )
 from tracked_ems.ems.mpc import load_mpc_params
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, Strategy
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, Strategy, TerminalCost
 from tracked_ems.ems.supervisor import (
     Directive,
     Supervisor,
@@ -52,6 +61,7 @@ from tracked_ems.prediction.params import load_predictor_params
 FloatArray = NDArray[np.float64]
 
 STAMP_TOLERANCE_S = 1e-6  # stamps are ns integers; sums of float periods land within this
+ODOMETRY_HISTORY_STEPS = 600  # odometer readings kept to place a charge plan made this many steps ago
 
 
 def plan_horizon_steps(predictor_steps: int | None = None, mpc_horizon_steps: int | None = None) -> int:
@@ -154,6 +164,7 @@ class ControllerInputs:
     plan: Plan | None = None  # the latest speed plan
     forecast_error: str = ""  # non-empty: the latest forecast received was malformed
     route: RoutePosition | None = None
+    charge_plan: ChargePlan | None = None  # the latest route charge plan received
 
     @property
     def state_t_s(self) -> float | None:
@@ -196,6 +207,9 @@ class EmsController:
         self.envelope = SetpointEnvelope(powertrain.genset)
         self._last_command: tuple[float, float] | None = None  # (stamp, engine speed) of the last setpoint
         self.clamped_steps = 0  # setpoints the envelope had to change
+        self._ground = GroundResistance(powertrain.params.vehicle.rolling_resistance)
+        self.odometer_m = 0.0  # distance driven over consecutive steps
+        self._odometry: dict[float, float] = {}  # stamp -> odometer, the last ODOMETRY_HISTORY_STEPS steps
 
     def use(self, strategy: Strategy, rule: Strategy, horizon_steps: int) -> None:
         """New controllers (parameters changed); the estimates carry over."""
@@ -248,25 +262,33 @@ class EmsController:
         previous = self._previous
         consecutive = previous is not None and abs(t_s - previous[0] - dt) <= STAMP_TOLERANCE_S
         travelled = 0.0
+        observed = False
         if consecutive and previous is not None:
             if p_bus is not None:
                 # the bus power of the step that just ended (= demand + friction braking) gives the road
-                self.road = estimate_road(p_bus, previous[1], v_now, dt, odom.yaw_rate_radps, vehicle, self.road)
+                estimate = estimate_road(p_bus, previous[1], v_now, dt, odom.yaw_rate_radps, vehicle, self.road)
+                observed, self.road = estimate is not self.road, estimate
             travelled = step_distance_m(previous[1], v_now, dt)
         self._previous = (t_s, v_now)
+        self._count_odometry(t_s, travelled)
         plan = self._plan_speeds_mps(inputs.plan, t_s)
         preview, s_now = self._preview(inputs.plan, t_s, consecutive, travelled), 0.0
         if inputs.route is not None:
             preview, s_now = inputs.route.preview, inputs.route.s_m
+        if observed:
+            self._follow_ground_resistance(preview, s_now, v_now)
         if directive.mode == Mode.MPC and f is not None:
+            speeds = forecast_horizon_mps(f.v_mps, directive.forecast_age_steps, n, plan) if f.v_mps.size else None
             if f.p_req_w is not None:
                 p_req = f.p_req_w
             else:
-                speeds = forecast_horizon_mps(f.v_mps, directive.forecast_age_steps, n, plan)
+                assert speeds is not None
                 p_req = demand_forecast_w(v_now, speeds, dt, self.road, vehicle, preview, s_now)
-            decision = self.strategy.decide(EmsInputs(t_s, battery.soc, genset.engine_speed_rpm, p_req), dt)
-            if directive.reason and not decision.reason:
-                decision = replace(decision, reason=directive.reason)
+            terminal, note = self._route_terminal(inputs.charge_plan, t_s, v_now, speeds)
+            decision = self.strategy.decide(
+                EmsInputs(t_s, battery.soc, genset.engine_speed_rpm, p_req, terminal, note), dt)
+            if directive.reason:
+                decision = replace(decision, reason="; ".join(r for r in (directive.reason, decision.reason) if r))
             return self._flag_reversing(decision, odom), p_req
         if plan is not None:
             p_req = demand_forecast_w(v_now, plan[:1], dt, self.road, vehicle, preview, s_now)
@@ -274,6 +296,48 @@ class EmsController:
             p_req = np.array([p_bus if p_bus is not None else 0.0])
         decision = self.rule.decide(EmsInputs(t_s, battery.soc, genset.engine_speed_rpm, p_req), dt)
         return self._flag_reversing(replace(decision, mode=Mode.FALLBACK_RULE, reason=directive.reason), odom), p_req
+
+    def _count_odometry(self, t_s: float, travelled_m: float) -> None:
+        self.odometer_m += travelled_m
+        self._odometry[t_s] = self.odometer_m
+        while len(self._odometry) > ODOMETRY_HISTORY_STEPS:
+            del self._odometry[next(iter(self._odometry))]
+
+    @property
+    def ground_resistance(self) -> float:
+        """The slow mean of the ground's rolling coefficient (what a charge plan assumes ahead)."""
+        return self._ground.value
+
+    def _follow_ground_resistance(self, preview: RoadPreview | None, s_now_m: float, v_now_mps: float) -> None:
+        grade = None if preview is None else float(preview.at(s_now_m - 0.5 * v_now_mps * self.dt_s)[0])
+        self._ground.update(self.road.resistance_coefficient, grade, self.dt_s)
+
+    def route_position_m(self, plan: ChargePlan, t_s: float) -> float | None:
+        """The vehicle's arc length on ``plan``'s route now: its position at the plan's stamp plus the
+        distance driven since (None when the odometry at that stamp is not held)."""
+        at_plan = self._odometry.get(plan.t_s)
+        if at_plan is None:
+            stamps = [s for s in self._odometry if abs(s - plan.t_s) <= 0.5 * self.dt_s]
+            if not stamps:
+                return None
+            at_plan = self._odometry[stamps[0]]
+        return plan.vehicle_s_m + self.odometer_m - at_plan
+
+    def _route_terminal(self, plan: ChargePlan | None, t_s: float, v_now_mps: float,
+                        speeds_mps: FloatArray | None) -> tuple[TerminalCost | None, str]:
+        """The charge plan's cost-to-go where the horizon ends, or why there is none."""
+        if plan is None:
+            return None, "no charge plan"
+        if not plan.fresh(t_s):
+            return None, f"charge plan stale (made at {plan.t_s:.1f} s, valid until {plan.valid_until_s:.1f} s)"
+        s_now = self.route_position_m(plan, t_s)
+        if s_now is None:
+            return None, "charge plan older than the odometry held"
+        if speeds_mps is None:
+            speeds_mps = np.full(self.horizon_steps, v_now_mps)
+        v = np.concatenate([[v_now_mps], speeds_mps[:self.horizon_steps]])
+        s_end = s_now + float(np.sum(0.5 * (v[:-1] + v[1:]) * self.dt_s))
+        return TerminalCost(plan.soc, plan.at(s_end)), ""
 
     @staticmethod
     def _flag_reversing(decision: Decision, odom: OdometryInput) -> Decision:

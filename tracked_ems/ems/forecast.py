@@ -22,6 +22,7 @@ from tracked_ems.model.vehicle import resistance_force_n, steering_power_w, step
 FloatArray = NDArray[np.float64]
 
 MIN_SPEED_FOR_ESTIMATE_MPS = 0.5
+GROUND_RESISTANCE_TIME_CONSTANT_S = 60.0  # the charge plan's ground resistance: this slow a mean of the estimate
 RESISTANCE_RANGE = (-0.3, 0.5)  # plausible f + sin(theta): steep descent .. deep mud on a climb
 
 
@@ -53,6 +54,22 @@ def estimate_road(p_req_w: float, v_start_mps: float, v_end_mps: float, dt_s: fl
     coefficient = (force - drag - params.mass_kg * accel) / (params.mass_kg * params.g_mps2)
     lo, hi = RESISTANCE_RANGE
     return RoadEstimate(min(max(coefficient, lo), hi), yaw_rate_radps / v_mean)
+
+
+class GroundResistance:
+    """Slow mean of the ground's rolling coefficient f: each observable step's estimate of
+    f + sin(grade) (``estimate_road``) minus the map grade just driven, averaged over
+    ``GROUND_RESISTANCE_TIME_CONSTANT_S``. What a route charge plan assumes of the terrain ahead;
+    the EMS controller and the energy planner node keep one each, from the same inputs."""
+
+    def __init__(self, nominal: float) -> None:
+        self.value = float(nominal)
+
+    def update(self, coefficient: float, grade_behind_rad: float | None, dt_s: float) -> float:
+        """Fold in one step's f + sin(grade) estimate; without the grade just driven it stays in."""
+        f = coefficient - (0.0 if grade_behind_rad is None else float(np.sin(grade_behind_rad)))
+        self.value += min(dt_s / GROUND_RESISTANCE_TIME_CONSTANT_S, 1.0) * (f - self.value)
+        return self.value
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,10 @@ current SOC, apply the first control. Costs:
   without seeing the end of the drive. lambda starts there and follows the drive by integral
   SOC feedback (``charge_value_gain_g_per_soc2_s``, as adaptive ECMS does), so a weak pull
   is enough and the SOC may swing where the drive makes that pay;
-- ``eq4``: the paper's eq. (4), w_fuel fuel + w_soc (SOC - SOC_target)^2 per second, no terminal term.
+- ``eq4``: the paper's eq. (4), w_fuel fuel + w_soc (SOC - SOC_target)^2 per second, no terminal term;
+- ``route``: fuel + the route charge plan's cost-to-go at the horizon's predicted end position
+  (``EmsInputs.terminal``, ``ems.charge_plan``); without a fresh plan, ``terminal`` (the decision's
+  reason says so).
 
 A forecast that is missing, short or not finite makes the step fall back to the rule;
 a demand the genset and battery cannot meet gives the best-effort setpoint (full genset power).
@@ -27,14 +30,14 @@ from numpy.typing import NDArray
 from tracked_ems.config import load_params
 from tracked_ems.ems.dp import DpEngine, DpGrid, StageCost, check_dp_size, load_dp_grid
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, best_effort
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, TerminalCost, best_effort
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.params import check_ranges, param
 
 FloatArray = NDArray[np.float64]
 
-COSTS = ("terminal", "eq4")
+COSTS = ("route", "terminal", "eq4")
 CHARGE_VALUE_RANGE = (0.5, 1.5)  # the adapted charge value stays within this share of its start
 
 
@@ -45,8 +48,9 @@ class MpcParams:
     horizon_steps: int = param(5, unit="steps", lo=1, hi=1000,
                                description="MPC horizon (paper: 5 s); longer uses the planned profile beyond the "
                                            "forecast")
-    cost: str = param("terminal", unit="", choices=COSTS,
-                      description="terminal: fuel + value of stored charge; eq4: the paper's eq. 4")
+    cost: str = param("route", unit="", choices=COSTS,
+                      description="route: fuel + the route charge plan's cost-to-go (terminal without a plan); "
+                                  "terminal: fuel + value of stored charge; eq4: the paper's eq. 4")
     soc_points: int = param(21, unit="", lo=3, hi=100_000,
                             description="local SOC grid points over the range the horizon can reach")
     charge_value_g_per_soc: float = param(0.0, unit="g", lo=0.0,
@@ -122,16 +126,27 @@ class Mpc:
         max_power = max(bat.params.p_discharge_max_w, bat.params.p_charge_max_w)
         soc_per_step = max_power * dt_s / (float(bat.voc_v(lim.soc_min)) * bat.capacity_as) * 1.1
         self.reach = soc_per_step * self.params.horizon_steps
-        if self.params.cost == "terminal":
+        if self.params.cost in ("terminal", "route"):
             self.stage_cost = StageCost(1.0, 0.0, lim.soc_target)
         else:
             self.stage_cost = StageCost(self.params.w_fuel, self.params.w_soc_per_s, lim.soc_target)
 
-    def terminal_cost(self, soc_grid: FloatArray) -> FloatArray:
+    def terminal_cost(self, soc_grid: FloatArray, route: TerminalCost | None = None, soc_now: float = 0.0
+                      ) -> FloatArray:
+        """The cost over SOC at the horizon's end: the route's cost-to-go (relative to its value at
+        ``soc_now``) when given and the cost is ``route``, else the configured formula."""
         if self.params.cost == "eq4":
             return np.zeros_like(soc_grid)
+        if self.params.cost == "route" and route is not None:
+            return route.at(soc_grid) - float(route.at(np.array([soc_now]))[0])
         dev = soc_grid - self.powertrain.params.limits.soc_target
         return -self.charge_value_now * dev + self.params.soc_pull_g_per_soc2 * dev**2
+
+    def _cost_note(self, inputs: EmsInputs) -> str:
+        """The route cost's reason: which terminal cost this decision used, when it was not the route's."""
+        if self.params.cost != "route" or inputs.terminal is not None:
+            return ""
+        return f"terminal cost: {inputs.terminal_note or 'no charge plan'}"
 
     def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:
         started = time.perf_counter()
@@ -148,7 +163,8 @@ class Mpc:
                                                          lim.soc_target, self.params.charge_value_gain_g_per_soc2_s,
                                                          dt_s)
         grid = local_soc_grid(inputs.soc, self.reach, self.params.soc_points, lim.soc_min, lim.soc_max)
-        terminal = np.repeat(self.terminal_cost(grid)[:, None], self.engine.speed_grid_rpm.size, axis=1)
+        terminal = np.repeat(self.terminal_cost(grid, inputs.terminal, inputs.soc)[:, None],
+                             self.engine.speed_grid_rpm.size, axis=1)
         ctg = self.engine.backward(forecast[1:horizon], grid, terminal, self.stage_cost)
         choice = self.engine.decide(ctg.values[0], grid, float(forecast[0]), inputs.soc, inputs.engine_speed_rpm,
                                     self.stage_cost)
@@ -157,8 +173,8 @@ class Mpc:
             return best_effort(self.powertrain.genset, inputs.engine_speed_rpm, dt_s,
                                "demand beyond genset + battery limits: full genset power", elapsed)
         decision = Decision(GensetSetpoint(choice.end_speed_rpm, choice.generator_torque_nm), Mode.MPC,
-                            choice.p_gen_w, elapsed, cost_fuel_g=choice.fuel_g, cost_soc=choice.cost - choice.fuel_g,
-                            soc_plan=np.array([inputs.soc, choice.soc_next]))
+                            choice.p_gen_w, elapsed, self._cost_note(inputs), cost_fuel_g=choice.fuel_g,
+                            cost_soc=choice.cost - choice.fuel_g, soc_plan=np.array([inputs.soc, choice.soc_next]))
         if not self.params.report_plan:
             return decision
         rest = self.engine.rollout(ctg, forecast[1:horizon], choice.soc_next, choice.end_speed_rpm, self.stage_cost)

@@ -4,7 +4,10 @@ The drive (what the vehicle does: planner + motion controller) does not depend o
 EMS (the traction motors' limit equals the battery's discharge limit, so any EMS can carry
 the demand), so it is computed once per scenario and every strategy is scored on it.
 Per step, the same core step the ems node makes (tracked_ems.ems.controller: road estimate,
-horizon, demand forecast (eq. 13), strategy), then the plant.
+horizon, demand forecast (eq. 13), strategy), then the plant. With a charge planner and a drive
+that has a route, the energy planner's step comes first (``ChargePlanner.update``: a new plan when
+one is due, from the vehicle's position, speed, SOC and the controller's ground-resistance
+estimate), as the energy_planner node does beside the ems node.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from tracked_ems.ems.charge_plan import ChargePlanner, RouteState
 from tracked_ems.ems.controller import (
     BatteryInput,
     ControllerInputs,
@@ -64,10 +68,15 @@ class OracleDemand:
     def __init__(self, drive: Drive, powertrain: Powertrain, horizon_steps: int) -> None:
         self.horizon_steps = horizon_steps
         self._padded = np.concatenate([drive_demand_w(drive, powertrain), np.zeros(horizon_steps)])
+        self._speeds = np.concatenate([drive.v_mps[1:], np.zeros(horizon_steps)])
+        self.preview = drive.preview
 
     def inputs(self, k: int, now: ControllerInputs, s_now_m: float) -> ControllerInputs:
         demand = self._padded[k:k + self.horizon_steps]
-        return replace(now, forecast=ForecastInput(now.t_s, np.zeros(0), self.predictor_name, p_req_w=demand))
+        speeds = self._speeds[k:k + self.horizon_steps]  # where the horizon ends (a route cost's lookup)
+        route = None if self.preview is None else RoutePosition(self.preview, s_now_m)
+        return replace(now, forecast=ForecastInput(now.t_s, speeds, self.predictor_name, p_req_w=demand),
+                       route=route)
 
 
 class PredictedDemand:
@@ -154,8 +163,10 @@ def fuel_equivalent_g(fuel_g: float, soc_initial: float, soc_final: float, charg
 
 
 def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain: Powertrain,
-              charge_value_g_per_soc: float, soc_initial: float | None = None) -> RunResult:
-    """Step the plant through the drive under ``strategy``, each step one call of the EMS controller."""
+              charge_value_g_per_soc: float, soc_initial: float | None = None,
+              charge_planner: ChargePlanner | None = None) -> RunResult:
+    """Step the plant through the drive under ``strategy``, each step one call of the EMS controller
+    (after the energy planner's, with ``charge_planner`` and a drive that has a route)."""
     started = time.perf_counter()
     dt = drive.dt_s
     plant = Plant(powertrain, dt)
@@ -165,8 +176,15 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
     modes: list[Mode] = []
     solve: list[float] = []
     last: StepRecord | None = None
+    route = drive.route if charge_planner is not None else None
+    plans = 0
     for k in range(drive.n_steps):
         inputs = demand.inputs(k, measured_inputs(state, last), state.distance_m)
+        if charge_planner is not None and route is not None:
+            where = RouteState(state.t_s, state.distance_m, state.v_mps, state.soc, controller.ground_resistance,
+                               t_route_s=state.t_s - float(drive.t_s[0]))
+            plans += bool(charge_planner.due(where, route.route_id))
+            inputs = replace(inputs, charge_plan=charge_planner.update(route, where))
         tick = time.perf_counter()
         decision = controller.step(inputs).decision
         solve.append(time.perf_counter() - tick)
@@ -176,8 +194,11 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
         modes.append(decision.mode)
     if not records:
         raise InputError(f"{drive.name}: the drive has no steps")
-    return RunResult(drive.name, strategy.name, records, modes, solve, state.soc, time.perf_counter() - started,
-                     charge_value_g_per_soc)
+    result = RunResult(drive.name, strategy.name, records, modes, solve, state.soc, time.perf_counter() - started,
+                       charge_value_g_per_soc)
+    if route is not None:
+        result.extra["charge_plans"] = plans
+    return result
 
 
 def offline_controller(powertrain: Powertrain, strategy: Strategy, dt_s: float, horizon_steps: int) -> EmsController:

@@ -29,6 +29,7 @@ from tracked_ems.planning.curvature import path_geometry
 from tracked_ems.planning.local_planner import LocalPlanner, stops_from_dwell
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.resample import speed_at_times
+from tracked_ems.planning.route import Route
 from tracked_ems.planning.speed_planner import SpeedProfile
 from tracked_ems.sim.motion import (
     TERRAIN_SPACING_M,
@@ -43,6 +44,8 @@ from tracked_ems.sim.motion import (
 from tracked_ems.sim.scenario import MAX_PATH_LENGTH_M, PathScenario, Scenario, TraceScenario
 
 FloatArray = NDArray[np.float64]
+
+TRACE_STANDSTILL_CREEP_M = 1e-6  # arc length a trace route adds per standing step
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,7 @@ class Drive:
     curvature_1pm: FloatArray  # (N,)
     plan_mps: FloatArray  # (N, H_p): planned speeds at t_k + dt ... t_k + H_p dt, known at step k
     preview: RoadPreview | None = None  # nominal grade and curvature along the route (paths only)
+    route: Route | None = None  # the mission route as the autonomy stack holds it (assumed dwell, no terrain)
 
     @property
     def n_steps(self) -> int:
@@ -312,6 +316,24 @@ class PathDriver:
             + 100
         )
 
+    def route(self) -> Route:
+        """The mission route: the smoothed path's points over all laps with the map grade, the
+        scenario's speed limits and its stops with their dwell as written (the assumed dwell)."""
+        g = self.geometry
+        s, kappa = g.s_m, g.curvature_1pm
+        grade = self.scenario.grade_rad[g.input_index]
+        v_max = None if self.scenario.v_max_mps is None else g.per_point(self.scenario.v_max_mps, "v_max_mps")
+        if g.closed:  # the closing segment back to point 0
+            s, kappa, grade = np.append(s, g.length_m), np.append(kappa, kappa[0]), np.append(grade, grade[0])
+            v_max = None if v_max is None else np.append(v_max, v_max[0])
+        offsets = g.length_m * np.arange(self.laps)
+        s_route = (s[None, :] + offsets[:, None]).ravel()
+        keep = np.concatenate(([True], np.diff(s_route) > 0.0))
+        kappa, grade = np.tile(kappa, self.laps)[keep], np.tile(grade, self.laps)[keep]
+        v_cap = None if v_max is None else np.tile(v_max, self.laps)[keep]
+        return Route(self.scenario.name, s_route[keep], kappa, grade, v_cap, self.stops_m[:-1].copy(),
+                     self.dwell_s[:-1].copy())
+
     def pose_at(self, s_m: float) -> tuple[float, float, float]:
         """Position (x, y) and heading on the smoothed path at route distance ``s_m`` (laps unwrapped)."""
         g = self.geometry
@@ -475,6 +497,17 @@ class TraceDriver:
     def max_steps(self) -> int:
         return self.n_steps + 1
 
+    def route(self) -> Route:
+        """The scheduled trace as a route: the intention's distance over time, the trace's grade. Where
+        the trace stands still the arc length creeps by ``TRACE_STANDSTILL_CREEP_M`` per step (a route's
+        arc length rises strictly; its times keep the dwell)."""
+        v = self.intention_mps[:self.n_steps + 1]
+        t = self.dt_s * np.arange(v.size, dtype=np.float64)
+        ds = 0.5 * (v[1:] + v[:-1]) * self.dt_s
+        s = np.concatenate([[0.0], np.cumsum(np.maximum(ds, TRACE_STANDSTILL_CREEP_M))])
+        grade = np.append(self.grade_at_step_rad[:self.n_steps], self.grade_at_step_rad[max(self.n_steps - 1, 0)])
+        return Route(self.scenario.name, s, np.zeros(s.size), grade[:s.size], None, schedule_t_s=t)
+
 
 def driver_for(scenario: Scenario, dt_s: float, horizon_steps: int, seed: int, laps: int,
                planner_params: PlannerParams | None = None, driver_params: DriverParams | None = None,
@@ -524,6 +557,7 @@ def drive_scenario(
         curvature_1pm=np.array([s.curvature_1pm for s in after]),
         plan_mps=np.array(plans).reshape(len(plans), horizon_steps),
         preview=route_preview(driver.terrain) if isinstance(driver, PathDriver) else None,
+        route=driver.route(),
     )
 
 

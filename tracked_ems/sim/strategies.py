@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from tracked_ems.ems.charge_plan import ChargePlanner
 from tracked_ems.ems.dp import DpGrid, load_dp_grid
 from tracked_ems.ems.ecms import Ecms
 from tracked_ems.ems.global_dp import GlobalDp, GlobalDpParams
@@ -37,7 +38,8 @@ def run_mpc(
     predictor: str = "cnn_lstm",
     params: MpcParams | None = None,
 ) -> RunResult:
-    """MPC with a predictor's forecast (plan beyond the predictor's horizon) or the oracle."""
+    """MPC with a predictor's forecast (plan beyond the predictor's horizon) or the oracle; with the
+    ``route`` cost and a drive that has a route, the energy planner's charge plan sets the terminal cost."""
     mpc_params = params if params is not None else load_mpc_params()
     horizon = mpc_params.horizon_steps
     source = (
@@ -46,9 +48,11 @@ def run_mpc(
         else PredictedDemand(drive, load_predictor(predictor), horizon)
     )
     # the offline loop keeps only the setpoint: no horizon rollout for /ems/decision
+    route = mpc_params.cost == "route" and drive.route is not None
     mpc = Mpc(powertrain, replace(mpc_params, report_plan=False), load_dp_grid(), drive.dt_s,
-              name=f"mpc_{predictor}")
-    result = run_drive(drive, mpc, source, powertrain, mpc.charge_value)
+              name=f"mpc_route_{predictor}" if route else f"mpc_{predictor}")
+    planner = ChargePlanner(powertrain, dt_s=drive.dt_s) if route else None
+    result = run_drive(drive, mpc, source, powertrain, mpc.charge_value, charge_planner=planner)
     result.extra.update({"predictor": predictor, "horizon_steps": horizon, "cost": mpc_params.cost})
     return result
 
