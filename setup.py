@@ -29,6 +29,7 @@ setup(
             "velocity_predictor = tracked_ems.ros.nodes.velocity_predictor_node:main",
             "ems = tracked_ems.ros.nodes.ems_node:main",
             "plant_sim = tracked_ems.ros.nodes.plant_sim_node:main",
+            "energy_planner = tracked_ems.ros.nodes.energy_planner_node:main",
         ],
     },
 )

@@ -13,6 +13,7 @@ set(msg_files
   "msg/GensetSetpoint.msg"
   "msg/GensetState.msg"
   "msg/EmsDecision.msg"
+  "msg/ChargePlan.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}
