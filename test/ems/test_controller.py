@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from tracked_ems.ems.charge_plan import ChargePlan
 from tracked_ems.ems.controller import (
     BatteryInput,
     ControllerInputs,
@@ -17,10 +19,11 @@ from tracked_ems.ems.controller import (
     OdometryInput,
     plan_horizon_steps,
 )
+from tracked_ems.ems.dp import load_dp_grid
 from tracked_ems.ems.forecast import RoadEstimate, demand_forecast_w, estimate_road
-from tracked_ems.ems.mpc import load_mpc_params
+from tracked_ems.ems.mpc import Mpc, load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, TerminalCost
 from tracked_ems.ems.supervisor import SupervisorParams
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import load_powertrain
@@ -166,3 +169,47 @@ def test_plan_horizon_covers_the_predictor_and_the_mpc() -> None:
     configured = plan_horizon_steps()
     assert configured == max(load_predictor_params().horizon_steps, load_mpc_params().horizon_steps)
     assert plan_horizon_steps(mpc_horizon_steps=configured + 7) == configured + 7
+
+
+def _plan(t_s: float, vehicle_s_m: float = 100.0) -> ChargePlan:
+    s = np.array([0.0, 100.0, 200.0, 300.0])
+    soc = np.array([0.6, 0.7, 0.8])
+    cost = np.array([[10.0, 5.0, 1.0], [20.0, 10.0, 2.0], [40.0, 20.0, 4.0], [80.0, 40.0, 8.0]])
+    return ChargePlan("route", t_s, t_s + 90.0, vehicle_s_m, s, soc, cost, np.full(4, 0.7))
+
+
+def test_a_fresh_charge_plan_is_looked_up_where_the_horizon_ends() -> None:
+    ctl, rec = controller()
+    plan = _plan(0.0)
+    ctl.step(replace(inputs(0.0, forecast=forecast(0.0, 5.0, 5.0, 5.0, 5.0, 5.0)), charge_plan=plan))
+    # 10 m driven over the next step, then the horizon's 5 steps at 5 m/s: 100 + 10 + 25 m
+    out = ctl.step(replace(inputs(1.0, forecast=forecast(1.0, 5.0, 5.0, 5.0, 5.0, 5.0), v_mps=15.0),
+                           charge_plan=plan))
+    seen = rec.seen[-1]
+    assert seen.terminal is not None and seen.terminal_note == ""
+    s_end = 100.0 + 0.5 * (5.0 + 15.0) + 0.5 * (15.0 + 5.0) + 4 * 5.0
+    np.testing.assert_allclose(seen.terminal.cost_g, plan.at(s_end))
+    assert out.decision.mode == Mode.MPC
+
+
+def test_a_stale_or_missing_charge_plan_leaves_the_terminal_cost_and_says_why() -> None:
+    ctl, rec = controller()
+    ctl.step(inputs(0.0, forecast=forecast(0.0, 5.0)))
+    assert rec.seen[-1].terminal is None and rec.seen[-1].terminal_note == "no charge plan"
+    ctl.step(replace(inputs(100.0, forecast=forecast(100.0, 5.0)), charge_plan=_plan(0.0)))
+    assert rec.seen[-1].terminal is None and "stale" in rec.seen[-1].terminal_note
+    ctl.step(replace(inputs(101.0, forecast=forecast(101.0, 5.0)), charge_plan=_plan(50.0)))
+    assert rec.seen[-1].terminal is None and "odometry" in rec.seen[-1].terminal_note
+
+
+def test_mpc_route_cost_says_which_terminal_cost_it_used() -> None:
+    params = replace(load_mpc_params(), cost="route", report_plan=False)
+    mpc = Mpc(PT, params, load_dp_grid(), 1.0)
+    demand = np.full(params.horizon_steps, 30e3)
+    plain = mpc.decide(EmsInputs(0.0, 0.7, 1800.0, demand, None, "no charge plan"), 1.0)
+    assert plain.mode == Mode.MPC and plain.reason == "terminal cost: no charge plan"
+    # a route that values charge steeply: the MPC charges harder than with the terminal cost
+    soc = np.linspace(0.6, 0.8, 21)
+    steep = TerminalCost(soc, -5.0 * mpc.charge_value * (soc - 0.7))
+    routed = mpc.decide(EmsInputs(0.0, 0.7, 1800.0, demand, steep), 1.0)
+    assert routed.reason == "" and routed.p_gen_target_w > plain.p_gen_target_w

@@ -8,10 +8,11 @@ from typing import Any
 
 import numpy as np
 
+from tracked_ems.ems.charge_plan import ChargePlan, ChargePlanner, RouteState, load_charge_plan_params
 from tracked_ems.ems.dp import load_dp_grid
 from tracked_ems.ems.global_dp import GlobalDp, load_global_dp_params
 from tracked_ems.ems.mpc import Mpc, load_mpc_params
-from tracked_ems.ems.strategy import EmsInputs
+from tracked_ems.ems.strategy import EmsInputs, TerminalCost
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.sim.closed_loop import drive_demand_w
 from tracked_ems.sim.drivers import drive_scenario
@@ -19,6 +20,7 @@ from tracked_ems.sim.scenario import load_scenario
 from tracked_ems.sim.strategies import run_global_dp, run_mpc
 
 GLOBAL_DP_STEPS = 1800
+CHARGE_PLAN_ROUTE_S = 1800.0
 
 
 def _percentiles(samples: list[float]) -> dict[str, float]:
@@ -101,3 +103,57 @@ def bench_dp_grid() -> dict[str, Any]:
     fine_fuel = out["refined_2x"]["fuel_g"]
     out["fuel_change_pct"] = 100.0 * (out["default"]["fuel_g"] - fine_fuel) / fine_fuel
     return out
+
+
+def _long_route_plan() -> tuple[ChargePlanner, ChargePlan, float]:
+    """A charge plan over 1800 s of route: the default scenario's route driven twice (the second time
+    offset by its length), planned from its start with the plan cut at 1800 s; its wall time."""
+    pt = load_powertrain()
+    route = drive_scenario(load_scenario("default")).route
+    assert route is not None
+    offset = route.s_m[-1] + 1.0
+    twice = replace(route, route_id="default x2", s_m=np.concatenate([route.s_m, route.s_m + offset]),
+                    curvature_1pm=np.tile(route.curvature_1pm, 2), grade_rad=np.tile(route.grade_rad, 2),
+                    v_max_mps=None if route.v_max_mps is None else np.tile(route.v_max_mps, 2),
+                    stops_s_m=np.concatenate([route.stops_s_m, [route.s_m[-1]], route.stops_s_m + offset]),
+                    dwell_s=np.concatenate([route.dwell_s, [0.0], route.dwell_s]))
+    planner = ChargePlanner(pt, replace(load_charge_plan_params(), horizon_max_s=CHARGE_PLAN_ROUTE_S))
+    state = RouteState(0.0, 0.0, 0.0, pt.params.limits.soc_initial, pt.params.vehicle.rolling_resistance)
+    planner.plan(twice, state)  # warm-up (imports, caches)
+    tick = time.perf_counter()
+    plan = planner.plan(twice, state)
+    return planner, plan, time.perf_counter() - tick
+
+
+def bench_charge_plan() -> dict[str, Any]:
+    """The route charge plan over 1800 s of route (speed plan stop to stop, demand, coarse SOC DP)."""
+    planner, plan, wall = _long_route_plan()
+    p = planner.params
+    assert planner.schedule_ is not None
+    return {"wall_s": wall, "route_s": planner.schedule_.n_steps * planner.dt_s,
+            "route_m": float(plan.s_m[-1] - plan.s_m[0]), "stage_s": p.stage_s, "stages": int(plan.s_m.size),
+            "soc_points": p.soc_points, "power_points": p.power_points}
+
+
+def bench_mpc_route(quick: bool) -> dict[str, Any]:
+    """MPC ``decide`` at the default horizon with the route cost: the charge plan looked up at the
+    horizon's end (not solved) every step, on the default drive's demand and random states."""
+    pt = load_powertrain()
+    _, plan, _ = _long_route_plan()
+    drive = drive_scenario(load_scenario("default"))
+    demand = np.concatenate([drive_demand_w(drive, pt), np.zeros(40)])
+    base = replace(load_mpc_params(), cost="route")
+    mpc = Mpc(pt, base, load_dp_grid(), drive.dt_s)
+    lim = pt.params.limits
+    rng = np.random.default_rng(0)
+    times = []
+    for k in rng.choice(drive.n_steps, size=60 if quick else 400, replace=False):
+        speed = float(rng.uniform(lim.engine_speed_min_rpm, lim.engine_speed_max_rpm))
+        tick = time.perf_counter()
+        terminal = TerminalCost(plan.soc, plan.at(float(drive.s_m[k]) + 25.0))
+        inputs = EmsInputs(float(k), float(rng.uniform(0.62, 0.78)), speed, demand[k:k + base.horizon_steps],
+                           terminal)
+        mpc.decide(inputs, drive.dt_s)
+        times.append(time.perf_counter() - tick)
+    return {**_percentiles(times), "horizon_steps": base.horizon_steps, "plan_stages": int(plan.s_m.size),
+            "soc_points": base.soc_points}

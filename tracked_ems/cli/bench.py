@@ -17,10 +17,12 @@ SECTIONS = {
     "global_dp": ("ems", "bench_global_dp"),
     "closed_loop": ("ems", "bench_closed_loop"),
     "dp_grid": ("ems", "bench_dp_grid"),
+    "charge_plan": ("ems", "bench_charge_plan"),
+    "mpc_route": ("ems", "bench_mpc_route"),
     "bags": ("bags", "run"),
     "graph": ("graph", "run"),
 }
-TAKES_QUICK = {"planner", "forecast", "mpc", "bags", "graph"}
+TAKES_QUICK = {"planner", "forecast", "mpc", "mpc_route", "bags", "graph"}
 
 
 def register(subparsers: Any) -> None:

@@ -25,7 +25,8 @@ def register(subparsers: Any) -> None:
         "--horizon", type=float, default=None, help="MPC horizon in seconds (default: config)"
     )
     parser.add_argument(
-        "--cost", choices=("terminal", "eq4"), default=None, help="MPC cost (default: config)"
+        "--cost", choices=("route", "terminal", "eq4"), default=None,
+        help="MPC cost (default: config, route: the route charge plan's cost-to-go, terminal without a route)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the drive's disturbances")
     parser.add_argument("--json", required=True, help="summary JSON to write")

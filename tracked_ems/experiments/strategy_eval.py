@@ -23,6 +23,7 @@ from tracked_ems.sim.scenario import Scenario
 from tracked_ems.sim.strategies import ORACLE, run_ecms, run_global_dp, run_mpc, run_rule
 
 EVALUATED_PREDICTORS = ("exponential", "markov", "mlp", "planned", "cnn_lstm", "persistence")
+ROUTE_PREDICTORS = ("cnn_lstm", ORACLE)  # mpc_route_<predictor>: the route charge plan's terminal cost
 SOC_CACHE_DECIMALS = 6
 
 
@@ -56,7 +57,8 @@ class ScenarioScore:
                 "gap_closed_pct": 100.0 * (rule_excess - excess) / rule_excess if rule_excess > 0 else float("nan"),
                 "modes": summary["modes"],
                 "solve_time_p99_s": summary["solve_time_p99_s"],
-                **{k: v for k, v in run.extra.items() if k in ("equivalence_factor", "horizon_steps", "predictor")},
+                **{k: v for k, v in run.extra.items()
+                   if k in ("equivalence_factor", "horizon_steps", "predictor", "cost", "charge_plans")},
             }
         return out
 
@@ -73,7 +75,8 @@ def score_scenario(scenario: Scenario, powertrain: Powertrain, seed: int = 0,
     ``plan_steps``: plan length to keep in the drive if more than the MPC needs (a horizon sweep);
     longer plans do not change how the vehicle moves.
     """
-    params = mpc_params if mpc_params is not None else load_mpc_params()
+    given = mpc_params if mpc_params is not None else load_mpc_params()
+    params = replace(given, cost="terminal") if given.cost == "route" else given  # mpc_<predictor>: as before
     steps = max(plan_horizon_steps(mpc_horizon_steps=params.horizon_steps), plan_steps)
     drive = drive_scenario(scenario, horizon_steps=steps, seed=seed)
     say = progress if progress is not None else (lambda _message: None)
@@ -85,6 +88,10 @@ def score_scenario(scenario: Scenario, powertrain: Powertrain, seed: int = 0,
     for predictor in (*predictors, ORACLE):
         say(f"mpc_{predictor}")
         runs[f"mpc_{predictor}"] = run_mpc(drive, powertrain, predictor, params)
+    if drive.route is not None:
+        for predictor in ROUTE_PREDICTORS:
+            say(f"mpc_route_{predictor}")
+            runs[f"mpc_route_{predictor}"] = run_mpc(drive, powertrain, predictor, replace(params, cost="route"))
     say("global_dp")
     runs["global_dp"] = run_global_dp(drive, powertrain)
     dp_fuel: dict[float, float] = {}
@@ -113,7 +120,7 @@ def horizon_sweep(score: ScenarioScore, powertrain: Powertrain, horizons_steps: 
     The score's drive must carry plans as long as the longest horizon (``score_scenario(plan_steps=...)``).
     """
     say = progress if progress is not None else (lambda _message: None)
-    base = load_mpc_params()
+    base = replace(load_mpc_params(), cost="terminal")  # the horizon's own worth, without the route
     drive = score.drive
     rule = score.runs["rule"]
     rule_excess = rule.fuel_g - score.dp_fuel_at_soc[_key(rule.soc_final)]
