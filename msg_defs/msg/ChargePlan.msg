@@ -25,5 +25,5 @@ float64[] soc
 # fuel to the end of the route [g] from (s_m[k], soc[j]): K x M values, row-major (k * M + j)
 float64[] cost_to_go_g
 
-# the SOC the plan expects at each point (from the SOC it was made at), K values
+# reference SOC at each point, K values: the optimal SOC path of a vehicle at the SOC target at header.stamp
 float64[] planned_soc

@@ -23,7 +23,7 @@ from tracked_ems.ems.dp import load_dp_grid
 from tracked_ems.ems.forecast import RoadEstimate, demand_forecast_w, estimate_road
 from tracked_ems.ems.mpc import Mpc, load_mpc_params
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, TerminalCost
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, RouteReference
 from tracked_ems.ems.supervisor import SupervisorParams
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import load_powertrain
@@ -186,20 +186,20 @@ def test_a_fresh_charge_plan_is_looked_up_where_the_horizon_ends() -> None:
     out = ctl.step(replace(inputs(1.0, forecast=forecast(1.0, 5.0, 5.0, 5.0, 5.0, 5.0), v_mps=15.0),
                            charge_plan=plan))
     seen = rec.seen[-1]
-    assert seen.terminal is not None and seen.terminal_note == ""
+    assert seen.route is not None and seen.route_note == ""
     s_end = 100.0 + 0.5 * (5.0 + 15.0) + 0.5 * (15.0 + 5.0) + 4 * 5.0
-    np.testing.assert_allclose(seen.terminal.cost_g, plan.at(s_end))
+    assert seen.route.s_m == pytest.approx(s_end) and seen.route.soc == pytest.approx(plan.planned_soc_at(s_end))
     assert out.decision.mode == Mode.MPC
 
 
 def test_a_stale_or_missing_charge_plan_leaves_the_terminal_cost_and_says_why() -> None:
     ctl, rec = controller()
     ctl.step(inputs(0.0, forecast=forecast(0.0, 5.0)))
-    assert rec.seen[-1].terminal is None and rec.seen[-1].terminal_note == "no charge plan"
+    assert rec.seen[-1].route is None and rec.seen[-1].route_note == "no charge plan"
     ctl.step(replace(inputs(100.0, forecast=forecast(100.0, 5.0)), charge_plan=_plan(0.0)))
-    assert rec.seen[-1].terminal is None and "stale" in rec.seen[-1].terminal_note
+    assert rec.seen[-1].route is None and "stale" in rec.seen[-1].route_note
     ctl.step(replace(inputs(101.0, forecast=forecast(101.0, 5.0)), charge_plan=_plan(50.0)))
-    assert rec.seen[-1].terminal is None and "odometry" in rec.seen[-1].terminal_note
+    assert rec.seen[-1].route is None and "odometry" in rec.seen[-1].route_note
 
 
 def test_mpc_route_cost_says_which_terminal_cost_it_used() -> None:
@@ -208,8 +208,7 @@ def test_mpc_route_cost_says_which_terminal_cost_it_used() -> None:
     demand = np.full(params.horizon_steps, 30e3)
     plain = mpc.decide(EmsInputs(0.0, 0.7, 1800.0, demand, None, "no charge plan"), 1.0)
     assert plain.mode == Mode.MPC and plain.reason == "terminal cost: no charge plan"
-    # a route that values charge steeply: the MPC charges harder than with the terminal cost
-    soc = np.linspace(0.6, 0.8, 21)
-    steep = TerminalCost(soc, -5.0 * mpc.charge_value * (soc - 0.7))
-    routed = mpc.decide(EmsInputs(0.0, 0.7, 1800.0, demand, steep), 1.0)
+    # a plan that expects more charge where the horizon ends: the MPC charges harder than towards the target
+    ahead = RouteReference(100.0, 0.72)
+    routed = mpc.decide(EmsInputs(0.0, 0.7, 1800.0, demand, ahead), 1.0)
     assert routed.reason == "" and routed.p_gen_target_w > plain.p_gen_target_w

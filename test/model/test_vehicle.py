@@ -40,3 +40,19 @@ def test_max_acceleration_respects_power_limit():
     a = max_acceleration_mps2(6.0, 1.0, 0.0, 0.0, 0.06, 50000.0, VP)
     p = step_demand_w(6.0, 6.0 + a, 1.0, 0.0, 0.0, 0.06, VP)
     assert p == pytest.approx(50000.0, rel=0.01)
+
+
+def test_sustainable_speed_holds_the_motor_power_on_a_climb() -> None:
+    import numpy as np
+
+    from tracked_ems.model.vehicle import resistance_force_n, sustainable_speed_mps
+
+    params = VP
+    grade = np.array([0.0, 0.08, 0.11, 0.6])
+    v = sustainable_speed_mps(grade, 0.06, 0.0, 8.0, params)
+    assert v[0] == 8.0  # the flat: the speed limit
+    assert 0.0 < v[2] < v[1] < 8.0  # steeper is slower
+    p_wheel = params.motor_power_max_w * params.eta_motor * params.eta_transmission
+    power = resistance_force_n(v[1:3], grade[1:3], 0.06, params) * v[1:3]
+    np.testing.assert_allclose(power, p_wheel, rtol=1e-6)  # at the power limit exactly
+    assert v[3] == 0.0  # beyond the motors' force: no steady speed

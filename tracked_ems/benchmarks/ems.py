@@ -12,7 +12,7 @@ from tracked_ems.ems.charge_plan import ChargePlan, ChargePlanner, RouteState, l
 from tracked_ems.ems.dp import load_dp_grid
 from tracked_ems.ems.global_dp import GlobalDp, load_global_dp_params
 from tracked_ems.ems.mpc import Mpc, load_mpc_params
-from tracked_ems.ems.strategy import EmsInputs, TerminalCost
+from tracked_ems.ems.strategy import EmsInputs, RouteReference
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.sim.closed_loop import drive_demand_w
 from tracked_ems.sim.drivers import drive_scenario
@@ -150,7 +150,8 @@ def bench_mpc_route(quick: bool) -> dict[str, Any]:
     for k in rng.choice(drive.n_steps, size=60 if quick else 400, replace=False):
         speed = float(rng.uniform(lim.engine_speed_min_rpm, lim.engine_speed_max_rpm))
         tick = time.perf_counter()
-        terminal = TerminalCost(plan.soc, plan.at(float(drive.s_m[k]) + 25.0))
+        s_end = float(drive.s_m[k]) + 25.0
+        terminal = RouteReference(s_end, plan.planned_soc_at(s_end))
         inputs = EmsInputs(float(k), float(rng.uniform(0.62, 0.78)), speed, demand[k:k + base.horizon_steps],
                            terminal)
         mpc.decide(inputs, drive.dt_s)

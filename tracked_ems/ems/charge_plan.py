@@ -7,6 +7,7 @@ each), turns the speeds into the bus demand of each second (eq. 13, with the gra
 of the route and the ground resistance the EMS estimates, never the true terrain) and solves a
 coarse DP over it:
 
+- speeds: the planner's kinematic limits, and no faster than the motors can hold on each grade;
 - state: SOC on a grid over the EMS window; stages of ``stage_s`` (5 s);
 - control: one genset electric power level per stage, at the operating line's fuel rate
   (the engine's speed dynamics are the MPC's business, not the plan's);
@@ -25,7 +26,7 @@ written because it is a 1-D DP over a few hundred stages (~10 ms); the 2-D engin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,7 +36,7 @@ from tracked_ems.ems.dp import SOC_WINDOW_PENALTY_PER_SOC
 from tracked_ems.ems.mpc import charge_value_g_per_soc
 from tracked_ems.errors import InputError
 from tracked_ems.model.powertrain import Powertrain
-from tracked_ems.model.vehicle import step_demand_w
+from tracked_ems.model.vehicle import step_demand_w, sustainable_speed_mps
 from tracked_ems.params import check_ranges, param
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.route import Route, Schedule, schedule
@@ -79,7 +80,9 @@ class ChargePlan:
     """Cost-to-go (g of fuel to the end of the route) over SOC at points of the route's arc length.
 
     Made at ``t_s`` with the vehicle at ``vehicle_s_m``; used until ``valid_until_s``.
-    ``planned_soc`` is the SOC the plan expects at each point (from the SOC it was made at).
+    ``planned_soc`` is the reference SOC at each point: the optimal SOC path of a vehicle that is at
+    ``soc_target`` when the plan is made (a vehicle away from it is pulled back towards this path,
+    not left where it drifted).
     """
 
     route_id: str
@@ -111,6 +114,9 @@ class ChargePlan:
 
     def fresh(self, t_s: float) -> bool:
         return self.t_s - 1e-6 <= t_s <= self.valid_until_s
+
+    def planned_soc_at(self, s_m: float) -> float:
+        return float(np.interp(s_m, self.s_m, self.planned_soc))
 
     def at(self, s_m: float) -> FloatArray:
         """Cost-to-go over ``soc`` at arc length ``s_m`` (linear between points, held beyond the ends)."""
@@ -185,7 +191,8 @@ class ChargePlanner:
         if not (math.isfinite(state.soc) and math.isfinite(state.ground_resistance)):
             raise InputError("charge planner: SOC and ground resistance must be finite")
         max_steps = int(math.ceil(p.horizon_max_s / dt))
-        sched = schedule(route, state.s_m, state.v_mps, self.planner_params, dt, max_steps, state.t_route_s)
+        sched = schedule(self.within_power(route, state.ground_resistance), state.s_m, state.v_mps,
+                         self.planner_params, dt, max_steps, state.t_route_s)
         cut = sched.n_steps >= max_steps and sched.s_m[-1] < route.s_m[-1] - 1.0
         demand = self.demand_w(sched, state)
         per_stage = max(int(round(p.stage_s / dt)), 1)
@@ -193,13 +200,23 @@ class ChargePlanner:
         stages = values.shape[0] - 1
         bounds = np.minimum(per_stage * np.arange(stages + 1), sched.n_steps)
         s_bounds = sched.s_m[bounds]
-        soc_path = self._rollout(demand, per_stage, policy, state.soc)
+        soc_path = self._rollout(demand, per_stage, policy, self.powertrain.params.limits.soc_target)
         keep = np.append(np.diff(s_bounds) > MIN_S_STEP_M, True)  # at a stop: the last stage there
         plan = ChargePlan(route.route_id, state.t_s, state.t_s + p.valid_s, float(sched.s_m[0]),
                           np.asarray(s_bounds[keep], dtype=np.float64), self.soc_grid.copy(),
                           np.asarray(values[keep], dtype=np.float64), np.asarray(soc_path[keep], dtype=np.float64))
         self.plan_, self.schedule_ = plan, sched
         return plan
+
+    def within_power(self, route: Route, ground_resistance: float) -> Route:
+        """The route with its speed limits lowered to what the motors can hold on each grade (the
+        speed planner's limits are kinematic: on a steep climb the vehicle is slower than planned)."""
+        if route.scheduled:
+            return route
+        v_power = sustainable_speed_mps(route.grade_rad, max(ground_resistance, 0.0), route.curvature_1pm,
+                                        self.planner_params.v_max_mps, self.powertrain.params.vehicle)
+        v_cap = v_power if route.v_max_mps is None else np.minimum(route.v_max_mps, v_power)
+        return replace(route, v_max_mps=np.maximum(v_cap, self.planner_params.v_min_curve_mps))
 
     def demand_w(self, sched: Schedule, state: RouteState) -> FloatArray:
         """Eq. (13) over each second of the schedule, with the estimated ground resistance."""

@@ -44,7 +44,7 @@ from tracked_ems.ems.forecast import (
     step_distance_m,
 )
 from tracked_ems.ems.mpc import load_mpc_params
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, Strategy, TerminalCost
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, RouteReference, Strategy
 from tracked_ems.ems.supervisor import (
     Directive,
     Supervisor,
@@ -324,8 +324,8 @@ class EmsController:
         return plan.vehicle_s_m + self.odometer_m - at_plan
 
     def _route_terminal(self, plan: ChargePlan | None, t_s: float, v_now_mps: float,
-                        speeds_mps: FloatArray | None) -> tuple[TerminalCost | None, str]:
-        """The charge plan's cost-to-go where the horizon ends, or why there is none."""
+                        speeds_mps: FloatArray | None) -> tuple[RouteReference | None, str]:
+        """The charge plan's reference SOC where the horizon ends, or why there is none."""
         if plan is None:
             return None, "no charge plan"
         if not plan.fresh(t_s):
@@ -337,7 +337,7 @@ class EmsController:
             speeds_mps = np.full(self.horizon_steps, v_now_mps)
         v = np.concatenate([[v_now_mps], speeds_mps[:self.horizon_steps]])
         s_end = s_now + float(np.sum(0.5 * (v[:-1] + v[1:]) * self.dt_s))
-        return TerminalCost(plan.soc, plan.at(s_end)), ""
+        return RouteReference(s_end, plan.planned_soc_at(s_end)), ""
 
     @staticmethod
     def _flag_reversing(decision: Decision, odom: OdometryInput) -> Decision:

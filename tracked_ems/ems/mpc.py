@@ -11,9 +11,16 @@ current SOC, apply the first control. Costs:
   SOC feedback (``charge_value_gain_g_per_soc2_s``, as adaptive ECMS does), so a weak pull
   is enough and the SOC may swing where the drive makes that pay;
 - ``eq4``: the paper's eq. (4), w_fuel fuel + w_soc (SOC - SOC_target)^2 per second, no terminal term;
-- ``route``: fuel + the route charge plan's cost-to-go at the horizon's predicted end position
-  (``EmsInputs.terminal``, ``ems.charge_plan``); without a fresh plan, ``terminal`` (the decision's
-  reason says so).
+- ``route``: fuel + the ``terminal`` form around the route charge plan's reference SOC where the
+  horizon is predicted to end (``EmsInputs.route``, ``ems.charge_plan``) instead of around
+  the fixed target: lambda (SOC_ref - SOC) + pull (SOC - SOC_ref)^2, lambda optionally following
+  the drive by integral feedback on SOC_ref - SOC (``route_charge_value_gain_g_per_soc2_s``).
+  The plan's cost-to-go itself, tried as the terminal cost, closed 10-17 points less on the
+  training tracks: its slope (the value of charge in the plan's model: operating-line fuel,
+  estimated demand) is 1-5 % off the drive's co-state, and where charge is worth the same all
+  along (a flat course) that bias alone drifts the SOC; adding its curvature (steep near the
+  end of the route) forced costly corrections (README). Without a fresh plan: ``terminal``
+  (the decision's reason says so).
 
 A forecast that is missing, short or not finite makes the step fall back to the rule;
 a demand the genset and battery cannot meet gives the best-effort setpoint (full genset power).
@@ -30,7 +37,7 @@ from numpy.typing import NDArray
 from tracked_ems.config import load_params
 from tracked_ems.ems.dp import DpEngine, DpGrid, StageCost, check_dp_size, load_dp_grid
 from tracked_ems.ems.rule import PowerFollowingRule, RuleParams
-from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, TerminalCost, best_effort
+from tracked_ems.ems.strategy import Decision, EmsInputs, Mode, RouteReference, best_effort
 from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.params import check_ranges, param
@@ -58,6 +65,12 @@ class MpcParams:
                                                       "best efficiency")
     soc_pull_g_per_soc2: float = param(20000.0, unit="g", lo=0.0,
                                        description="terminal cost: soft quadratic pull to soc_target")
+    route_pull_g_per_soc2: float = param(20000.0, unit="g", lo=0.0,
+                                         description="route cost: soft quadratic pull to the charge plan's SOC where "
+                                                     "the horizon ends")
+    route_charge_value_gain_g_per_soc2_s: float = param(100.0, unit="g/s", lo=0.0,
+                                                        description="route cost: integral feedback of the plan's "
+                                                                    "SOC minus SOC on the charge value")
     charge_value_gain_g_per_soc2_s: float = param(0.0, unit="g/s", lo=0.0,
                                                   description="terminal cost: integral SOC feedback on the charge "
                                                               "value (0 = constant)")
@@ -131,22 +144,22 @@ class Mpc:
         else:
             self.stage_cost = StageCost(self.params.w_fuel, self.params.w_soc_per_s, lim.soc_target)
 
-    def terminal_cost(self, soc_grid: FloatArray, route: TerminalCost | None = None, soc_now: float = 0.0
-                      ) -> FloatArray:
-        """The cost over SOC at the horizon's end: the route's cost-to-go (relative to its value at
-        ``soc_now``) when given and the cost is ``route``, else the configured formula."""
+    def terminal_cost(self, soc_grid: FloatArray, route: RouteReference | None = None) -> FloatArray:
+        """The cost over SOC at the horizon's end: around the charge plan's reference SOC there
+        (cost ``route`` with a plan), else around ``soc_target``; zero for ``eq4``."""
         if self.params.cost == "eq4":
             return np.zeros_like(soc_grid)
         if self.params.cost == "route" and route is not None:
-            return route.at(soc_grid) - float(route.at(np.array([soc_now]))[0])
+            dev = soc_grid - route.soc
+            return -self.charge_value_now * dev + self.params.route_pull_g_per_soc2 * dev**2
         dev = soc_grid - self.powertrain.params.limits.soc_target
         return -self.charge_value_now * dev + self.params.soc_pull_g_per_soc2 * dev**2
 
     def _cost_note(self, inputs: EmsInputs) -> str:
         """The route cost's reason: which terminal cost this decision used, when it was not the route's."""
-        if self.params.cost != "route" or inputs.terminal is not None:
+        if self.params.cost != "route" or inputs.route is not None:
             return ""
-        return f"terminal cost: {inputs.terminal_note or 'no charge plan'}"
+        return f"terminal cost: {inputs.route_note or 'no charge plan'}"
 
     def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:
         started = time.perf_counter()
@@ -158,12 +171,14 @@ class Mpc:
             return Decision(fallback.setpoint, Mode.FALLBACK_RULE, fallback.p_gen_target_w,
                             time.perf_counter() - started, reason)
         lim = self.powertrain.params.limits
-        if self.params.charge_value_gain_g_per_soc2_s > 0.0:
+        aim, gain = lim.soc_target, self.params.charge_value_gain_g_per_soc2_s
+        if self.params.cost == "route" and inputs.route is not None:
+            aim, gain = inputs.route.soc, self.params.route_charge_value_gain_g_per_soc2_s
+        if gain > 0.0:
             self.charge_value_now = adapted_charge_value(self.charge_value_now, self.charge_value, inputs.soc,
-                                                         lim.soc_target, self.params.charge_value_gain_g_per_soc2_s,
-                                                         dt_s)
+                                                         aim, gain, dt_s)
         grid = local_soc_grid(inputs.soc, self.reach, self.params.soc_points, lim.soc_min, lim.soc_max)
-        terminal = np.repeat(self.terminal_cost(grid, inputs.terminal, inputs.soc)[:, None],
+        terminal = np.repeat(self.terminal_cost(grid, inputs.route)[:, None],
                              self.engine.speed_grid_rpm.size, axis=1)
         ctg = self.engine.backward(forecast[1:horizon], grid, terminal, self.stage_cost)
         choice = self.engine.decide(ctg.values[0], grid, float(forecast[0]), inputs.soc, inputs.engine_speed_rpm,

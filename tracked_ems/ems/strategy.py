@@ -33,30 +33,27 @@ class Mode(IntEnum):
 
 
 @dataclass(frozen=True)
-class TerminalCost:
-    """A cost (g of fuel) over SOC at the end of the horizon, from a route charge plan."""
+class RouteReference:
+    """Where the horizon is predicted to end on the route, and the route charge plan's reference SOC there."""
 
-    soc: FloatArray  # strictly increasing
-    cost_g: FloatArray
-
-    def at(self, soc: FloatArray) -> FloatArray:
-        return np.asarray(np.interp(soc, self.soc, self.cost_g), dtype=np.float64)
+    s_m: float
+    soc: float
 
 
 @dataclass(frozen=True)
 class EmsInputs:
     """State at the start of a step and the demand forecast for the next steps ([0] = this step).
 
-    ``terminal``: the route charge plan's cost-to-go where the horizon ends (None: no fresh plan);
-    ``terminal_note`` says why there is none, for the decision's reason.
+    ``route``: the route charge plan's reference SOC where the horizon ends (None: no fresh plan);
+    ``route_note`` says why there is none, for the decision's reason.
     """
 
     t_s: float
     soc: float
     engine_speed_rpm: float
     p_req_forecast_w: FloatArray
-    terminal: TerminalCost | None = None
-    terminal_note: str = ""
+    route: RouteReference | None = None
+    route_note: str = ""
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.soc) or not 0.0 <= self.soc <= 1.0:

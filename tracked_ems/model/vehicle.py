@@ -135,3 +135,26 @@ def max_acceleration_mps2(
     qa, qb, qc = 0.5 * m * dt_s, m * v_mps + 0.5 * f_res * dt_s, f_res * v_mps - p_wheel_max
     a_power = (-qb + np.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa)
     return float(min(a_force, a_power))
+
+
+def sustainable_speed_mps(grade_rad: ArrayLike, rolling_resistance: float, curvature_1pm: ArrayLike,
+                          v_max_mps: float, params: VehicleParams) -> FloatArray:
+    """Highest steady speed (<= ``v_max_mps``) the traction motors can hold: resistance (eq. 13 without
+    inertia) plus steering power within the motors' power at the wheel, and the resistance within
+    their force limit (0 where even that fails). Bisection on speed, vectorised over the points."""
+    grade = np.asarray(grade_rad, dtype=float)
+    kappa = np.abs(np.broadcast_to(np.asarray(curvature_1pm, dtype=float), grade.shape))
+    p_wheel = params.motor_power_max_w * params.eta_motor * params.eta_transmission
+
+    def fits(v: FloatArray) -> NDArray[np.bool_]:
+        force = resistance_force_n(v, grade, rolling_resistance, params)
+        power = force * v + steering_power_w(v * kappa, params)
+        return np.asarray((power <= p_wheel) & (force <= params.motor_force_max_n))
+
+    lo, hi = np.zeros(grade.shape), np.full(grade.shape, float(v_max_mps))
+    top = fits(hi)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        ok = fits(mid)
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return np.asarray(np.where(top, float(v_max_mps), lo), dtype=np.float64)
