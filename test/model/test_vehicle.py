@@ -48,7 +48,7 @@ def test_sustainable_speed_holds_the_motor_power_on_a_climb() -> None:
     from tracked_ems.model.vehicle import resistance_force_n, sustainable_speed_mps
 
     params = VP
-    grade = np.array([0.0, 0.08, 0.11, 0.6])
+    grade = np.array([0.0, 0.08, 0.11, 0.75])
     v = sustainable_speed_mps(grade, 0.06, 0.0, 8.0, params)
     assert v[0] == 8.0  # the flat: the speed limit
     assert 0.0 < v[2] < v[1] < 8.0  # steeper is slower
