@@ -15,7 +15,7 @@ ems:
       charge_value_g_per_soc: 0.0
       soc_pull_g_per_soc2: 20000.0
       route_pull_g_per_soc2: 20000.0
-      route_charge_value_gain_g_per_soc2_s: 100.0
+      route_charge_value_gain_g_per_soc2_s: 0.0
       charge_value_gain_g_per_soc2_s: 0.0
       w_fuel: 1.0
       w_soc_per_s: 2000.0

@@ -68,7 +68,7 @@ class MpcParams:
     route_pull_g_per_soc2: float = param(20000.0, unit="g", lo=0.0,
                                          description="route cost: soft quadratic pull to the charge plan's SOC where "
                                                      "the horizon ends")
-    route_charge_value_gain_g_per_soc2_s: float = param(100.0, unit="g/s", lo=0.0,
+    route_charge_value_gain_g_per_soc2_s: float = param(0.0, unit="g/s", lo=0.0,
                                                         description="route cost: integral feedback of the plan's "
                                                                     "SOC minus SOC on the charge value")
     charge_value_gain_g_per_soc2_s: float = param(0.0, unit="g/s", lo=0.0,
