@@ -10,6 +10,7 @@ energy_planner:
       replan_period_s: 30.0
       valid_s: 90.0
       position_tolerance_m: 50.0
+      speed_tolerance_mps: 3.0
       terminal_penalty_g_per_soc: 200000.0
     node:
       input_wait_s: 0.3

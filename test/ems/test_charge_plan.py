@@ -94,10 +94,14 @@ def test_replan_when_due() -> None:
     state = RouteState(0.0, 0.0, 5.0, 0.7, F)
     assert planner.due(state, "test") == "no plan yet"
     first = planner.update(route, state)
-    assert planner.update(route, replace(state, t_s=10.0, s_m=first.s_m[0] + 40.0)) is first
+    sched = planner.schedule_
+    assert sched is not None
+    on_plan = replace(state, t_s=10.0, s_m=float(sched.s_m[10]) + 20.0, v_mps=float(sched.v_mps[10]) - 1.0)
+    assert planner.update(route, on_plan) is first
     assert planner.due(replace(state, t_s=10.0), "other") == "route changed"
     assert planner.due(replace(state, t_s=30.0), "test") == "periodic replan"
-    assert "from the plan" in planner.due(replace(state, t_s=10.0, s_m=500.0), "test")
+    assert "m from the plan" in planner.due(replace(state, t_s=10.0, s_m=500.0), "test")
+    assert "m/s from the plan" in planner.due(replace(on_plan, v_mps=float(sched.v_mps[10]) - 4.0), "test")
 
 
 def test_route_and_plan_refuse_malformed_input() -> None:

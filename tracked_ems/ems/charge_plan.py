@@ -64,6 +64,8 @@ class ChargePlanParams:
                            description="a plan is used for this long after it was made (then: terminal cost)")
     position_tolerance_m: float = param(50.0, unit="m", lo=0.0, lo_open=True,
                                         description="replan when the vehicle is this far from where the plan put it")
+    speed_tolerance_mps: float = param(3.0, unit="m/s", lo=0.0, lo_open=True,
+                                       description="replan when the vehicle's speed is this far from the plan's")
     terminal_penalty_g_per_soc: float = param(200000.0, unit="g", lo=0.0, lo_open=True,
                                               description="|SOC - soc_target| penalty at the end of the route")
 
@@ -173,9 +175,13 @@ class ChargePlanner:
             return "route changed"
         if state.t_s - plan.t_s >= self.params.replan_period_s - 1e-9 or state.t_s < plan.t_s:
             return "periodic replan"
-        expected = float(np.interp(state.t_s - plan.t_s, sched.dt_s * np.arange(sched.s_m.size), sched.s_m))
+        times = sched.dt_s * np.arange(sched.s_m.size)
+        expected = float(np.interp(state.t_s - plan.t_s, times, sched.s_m))
         if abs(state.s_m - expected) > self.params.position_tolerance_m:
             return f"vehicle {state.s_m - expected:+.0f} m from the plan"
+        speed = float(np.interp(state.t_s - plan.t_s, times, sched.v_mps))
+        if abs(abs(state.v_mps) - speed) > self.params.speed_tolerance_mps:
+            return f"vehicle {abs(state.v_mps) - speed:+.1f} m/s from the plan"
         return ""
 
     def update(self, route: Route, state: RouteState) -> ChargePlan:
