@@ -17,6 +17,7 @@ from helpers import REPO_ROOT, process_env
 
 from tracked_ems.bags.reader import BagReader
 from tracked_ems.bags.recorder import BagWriter
+from tracked_ems.cli import main
 from tracked_ems.ros.topics import GRAPH_TOPICS
 
 pytestmark = pytest.mark.replay
@@ -27,16 +28,27 @@ pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (
 BAGS = sorted(p for p in (REPO_ROOT / "bags").iterdir() if (p / "metadata.yaml").is_file())
 DEFAULT_BAG = REPO_ROOT / "bags" / "default_300s"
 TRACKED_EMS = str(Path(sys.executable).parent / "tracked-ems")
+Capfd = pytest.CaptureFixture[str]
 
 
 def replay(bag: Path, out: Path, *args: str) -> tuple[int, str, dict[str, Any] | None]:
-    """Run the CLI; (exit code, stderr, JSON or None)."""
+    """Run the CLI as a process; (exit code, stderr, JSON or None)."""
     result = subprocess.run(
         [TRACKED_EMS, "replay", str(bag), "--json", str(out), *args],
         capture_output=True, text=True, env=process_env(), timeout=300, cwd=REPO_ROOT,
     )  # fmt: skip
     payload = json.loads(out.read_text()) if out.is_file() else None
     return result.returncode, result.stderr, payload
+
+
+def replay_here(capfd: Capfd, bag: Path, out: Path, *args: str) -> tuple[int, str, dict[str, Any] | None]:
+    """:func:`replay` in this process, through ``tracked_ems.cli.main`` (the same code without a
+    process start and its ~3 s of imports; the reference bags above and the damage fuzz run as
+    processes too)."""
+    capfd.readouterr()
+    code = main(["replay", str(bag), "--json", str(out), *args])
+    payload = json.loads(out.read_text()) if out.is_file() else None
+    return code, capfd.readouterr().err, payload
 
 
 def error_lines(stderr: str) -> list[str]:
@@ -61,12 +73,12 @@ def test_offline_replay_reproduces_the_recorded_setpoints(bag: Path, tmp_path: P
     assert out["node_warnings"] == {}
 
 
-def test_a_field_bag_at_its_own_rates_gives_one_setpoint_per_period(tmp_path: Path) -> None:
+def test_a_field_bag_at_its_own_rates_gives_one_setpoint_per_period(tmp_path: Path, capfd: Capfd) -> None:
     """A vehicle's bag (odometry 20 Hz, battery and genset 10 Hz, path 1 Hz; no setpoints, no
     /clock): the EMS decides once per control period, in MPC mode, from the first forecast on."""
     bag = tmp_path / "field"
     write_input_bag(bag, duration_s=20.0)
-    code, stderr, out = replay(bag, tmp_path / "out.json")
+    code, stderr, out = replay_here(capfd, bag, tmp_path / "out.json")
     assert code == 0, stderr[-3000:]
     assert out is not None and "compare" not in out
     stamps = out["setpoints"]["t_s"]
@@ -76,9 +88,9 @@ def test_a_field_bag_at_its_own_rates_gives_one_setpoint_per_period(tmp_path: Pa
     assert set(out["node_warnings"]) <= {"speed_planner.warnings.no path"}  # odometry before the first path
 
 
-def test_a_changed_ems_fails_with_a_readable_diff(tmp_path: Path) -> None:
-    code, stderr, out = replay(DEFAULT_BAG, tmp_path / "out.json", "--compare", "--set", "ems:mpc.w_fuel:=3.0",
-                               "--set", "ems:mpc.soc_pull_g_per_soc2:=500.0")  # fmt: skip
+def test_a_changed_ems_fails_with_a_readable_diff(tmp_path: Path, capfd: Capfd) -> None:
+    changed = ("--set", "ems:mpc.w_fuel:=3.0", "--set", "ems:mpc.soc_pull_g_per_soc2:=500.0")
+    code, stderr, out = replay_here(capfd, DEFAULT_BAG, tmp_path / "out.json", "--compare", *changed)
     assert code == 1
     assert out is not None and not out["compare"]["equal_within_tolerance"]
     lines = stderr.splitlines()
@@ -90,11 +102,11 @@ def test_a_changed_ems_fails_with_a_readable_diff(tmp_path: Path) -> None:
     assert f"{field} " in row and " -> " in row
 
 
-def test_truncated_bag_replays_its_valid_prefix(tmp_path: Path) -> None:
+def test_truncated_bag_replays_its_valid_prefix(tmp_path: Path, capfd: Capfd) -> None:
     data = next(DEFAULT_BAG.glob("*.mcap")).read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) // 2])
-    code, stderr, out = replay(cut, tmp_path / "out.json", "--compare")
+    code, stderr, out = replay_here(capfd, cut, tmp_path / "out.json", "--compare")
     assert code == 3
     (line,) = error_lines(stderr)
     assert line.startswith("tracked-ems replay: bag truncated (cut mid-chunk at byte ")
@@ -141,7 +153,7 @@ def split_bag(src: Path, dst: Path, at_s: float) -> None:
     (dst / "metadata.yaml").write_text(yaml.safe_dump(meta))
 
 
-def test_a_split_bag_replays_as_one(tmp_path: Path) -> None:
+def test_a_split_bag_replays_as_one(tmp_path: Path, capfd: Capfd) -> None:
     bag = tmp_path / "split"
     split_bag(DEFAULT_BAG, bag, at_s=137.5)
     reader = BagReader(bag)
@@ -150,7 +162,7 @@ def test_a_split_bag_replays_as_one(tmp_path: Path) -> None:
     assert {t: i.message_count for t, i in reader.topics.items()} == {
         t: i.message_count for t, i in whole.topics.items()}
     assert (reader.start_ns, reader.end_ns) == (whole.start_ns, whole.end_ns)
-    code, stderr, out = replay(bag, tmp_path / "out.json", "--compare")
+    code, stderr, out = replay_here(capfd, bag, tmp_path / "out.json", "--compare")
     assert code == 0, stderr[-3000:]
     assert out is not None and out["compare"]["equal_within_tolerance"]
     assert out["compare"]["matched"] == out["compare"]["recorded"] == 300
@@ -159,7 +171,7 @@ def test_a_split_bag_replays_as_one(tmp_path: Path) -> None:
         BagReader(bag)
 
 
-def test_bad_bags_exit_2_with_one_line(tmp_path: Path) -> None:
+def test_bad_bags_exit_2_with_one_line(tmp_path: Path, capfd: Capfd) -> None:
     copy_bag(DEFAULT_BAG, tmp_path / "no_battery", {"/vehicle/battery"})
     copy_bag(
         DEFAULT_BAG, tmp_path / "wrong_type", {"/vehicle/odom"}, {"/ems/genset_setpoint": "/vehicle/odom"}
@@ -175,7 +187,7 @@ def test_bad_bags_exit_2_with_one_line(tmp_path: Path) -> None:
         tmp_path / "nowhere": "no such file or folder",
     }
     for bag, message in cases.items():
-        code, stderr, out = replay(bag, tmp_path / f"{bag.name}.json")
+        code, stderr, out = replay_here(capfd, bag, tmp_path / f"{bag.name}.json")
         assert code == 2, (bag, stderr)
         (line,) = error_lines(stderr)
         assert message in line, line
@@ -187,8 +199,8 @@ def test_bad_bags_exit_2_with_one_line(tmp_path: Path) -> None:
     ("ems:mpc.horizon_step:=4", "ems has no parameter mpc.horizon_step"),  # a typo must not pass silently
     ("emz:mpc.horizon_steps:=4", "no node emz in the replay"),
 ])
-def test_bad_overrides_exit_2_with_one_line(tmp_path: Path, override: str, message: str) -> None:
-    code, stderr, out = replay(DEFAULT_BAG, tmp_path / "out.json", "--set", override)
+def test_bad_overrides_exit_2_with_one_line(tmp_path: Path, capfd: Capfd, override: str, message: str) -> None:
+    code, stderr, out = replay_here(capfd, DEFAULT_BAG, tmp_path / "out.json", "--set", override)
     assert code == 2, stderr
     (line,) = error_lines(stderr)
     assert message in line, line
