@@ -24,7 +24,9 @@ def short_trace(seconds: int = 150) -> TraceScenario:
 
 @pytest.fixture(scope="module")
 def stop_and_go_score():
-    return score_scenario(load_scenario("stop_and_go"), PT, predictors=("planned", "persistence"))
+    # rule, ECMS, MPC with persistence and with the oracle, global DP: every kind of run (~20 s;
+    # another MPC predictor added ~8 s and checks nothing these do not)
+    return score_scenario(load_scenario("stop_and_go"), PT, predictors=("persistence",))
 
 
 def test_global_dp_is_a_lower_bound_at_equal_final_soc(stop_and_go_score):
@@ -49,7 +51,8 @@ def test_table_scores_the_rule_and_dp_consistently(stop_and_go_score):
 
 
 def test_mpc_with_the_whole_future_equals_global_dp():
-    drive = drive_scenario(short_trace(), horizon_steps=5)
+    # 100 s: more than one period of the speed wave; the MPC solves over the whole rest each step (n^2)
+    drive = drive_scenario(short_trace(100), horizon_steps=5)
     dp = run_global_dp(drive, PT)
     mpc = run_mpc(drive, PT, "oracle", replace(load_mpc_params(), horizon_steps=drive.n_steps, soc_points=41))
     dp_at_mpc_soc = exact_dp_fuel_g(drive, PT, mpc.soc_final)
