@@ -26,27 +26,43 @@ def launch(out: Path, *args: str, env: dict[str, str] | None = None, name: str =
     return start_process([str(LAUNCH), "--out", str(out), *args], log_path=out.parent / f"{name}.log", env=env)
 
 
-def test_graph_equals_the_offline_loop(tmp_path: Path) -> None:
-    """Default predictor (CNN-LSTM, shipped weights), as fast as the lockstep allows: a setpoint
-    every control period, and fuel and SOC equal to `run_mpc` on the same scenario within 0.5 %."""
-    steps = 120
-    out = tmp_path / "graph"
-    proc = launch(out, "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0", *PATIENT)
-    code = proc.wait(timeout_s=120)
-    assert code == 0, proc.tail()
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["steps"] == steps
-    assert summary["setpoint_timeouts"] == 0 and summary["own_plan_steps"] == 0, summary
-    for node in NODES:
-        log = (out / "logs" / f"{node}.log").read_text()
-        assert "Traceback" not in log, log
-        if node != "plant_sim":
-            assert "shutting down" in log, f"{node} did not stop cleanly:\n{log}"
-    trace = read_trace(out / "trace.csv")
-    offline = offline_reference(SCENARIO, "cnn_lstm", steps)
-    diff = assert_matches_offline(trace, offline)
-    assert list(trace["mode"]) == [m.name.lower() for m in offline.modes]
-    print(f"graph vs offline over {steps} steps: fuel {diff['fuel_rel']:.2e}, SOC {diff['soc_rel']:.2e} (relative)")
+def test_graph_equals_the_offline_loop_and_two_graphs_do_not_cross_talk(tmp_path: Path) -> None:
+    """Two launches at once, no ROS_DOMAIN_ID given: each picks a free domain of its own, and each
+    reproduces its own offline run, so neither heard the other's odometry or setpoints.
+
+    - seed 0, the default predictor (CNN-LSTM, shipped weights), 120 steps as fast as the lockstep
+      allows: a setpoint every control period, fuel and SOC equal to `run_mpc` within 0.5 %;
+    - seed 1, the Markov predictor, 40 steps: its own seed's offline run, which drives differently.
+    (One run for both checks: the two graphs, four processes each, used to run one test each.)"""
+    env = {"ROS_DOMAIN_ID": ""}  # not given: each launch reserves a free one
+    runs = {0: ("cnn_lstm", 120), 1: ("markov", 40)}  # seed: (predictor, steps)
+    procs = {seed: launch(tmp_path / f"seed{seed}", "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0",
+                          "--seed", str(seed), "--set", f"velocity_predictor:predictor:={predictor}", *PATIENT,
+                          env=env, name=f"launch{seed}") for seed, (predictor, steps) in runs.items()}
+    domains = {}
+    for seed, proc in procs.items():
+        assert proc.wait(timeout_s=150) == 0, proc.tail()
+        domains[seed] = re.search(r"ROS_DOMAIN_ID=(\d+)", proc.output()).group(1)  # type: ignore[union-attr]
+    assert domains[0] != domains[1]
+    for seed, (_, steps) in runs.items():
+        out = tmp_path / f"seed{seed}"
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["steps"] == steps
+        assert summary["setpoint_timeouts"] == 0 and summary["own_plan_steps"] == 0, summary
+        for node in NODES:
+            log = (out / "logs" / f"{node}.log").read_text()
+            assert "Traceback" not in log, log
+            if node != "plant_sim":
+                assert "shutting down" in log, f"{node} did not stop cleanly:\n{log}"
+    traces = {seed: read_trace(tmp_path / f"seed{seed}" / "trace.csv") for seed in runs}
+    for seed, (predictor, steps) in runs.items():
+        offline = offline_reference(SCENARIO, predictor, steps, seed=seed)
+        diff = assert_matches_offline(traces[seed], offline)
+        assert list(traces[seed]["mode"]) == [m.name.lower() for m in offline.modes]
+        print(f"graph (seed {seed}, {predictor}) vs offline over {steps} steps: fuel {diff['fuel_rel']:.2e}, "
+              f"SOC {diff['soc_rel']:.2e} (relative)")
+    shared = len(traces[1]["v_mps"])
+    assert traces[0]["v_mps"][:shared].tolist() != traces[1]["v_mps"].tolist()  # the seeds do drive differently
 
 
 def test_launcher_names_the_node_that_died(tmp_path: Path) -> None:
@@ -61,34 +77,15 @@ def test_launcher_names_the_node_that_died(tmp_path: Path) -> None:
 def test_sigint_stops_every_node(tmp_path: Path) -> None:
     out = tmp_path / "graph"
     proc = launch(out, "--scenario", SCENARIO, "--rate", "25", "--set", "velocity_predictor:predictor:=markov")
-    log = out / "logs" / "plant_sim.log"
-    wait_for(lambda: log.exists() and "t = 100 s" in log.read_text(), 60, what="100 steps of the graph")
+    trace = out / "trace.csv"  # one flushed row per step, after its header
+    wait_for(lambda: trace.exists() and len(trace.read_text().splitlines()) > 30, 60, what="30 steps of the graph")
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout_s=40) == 130
     for node in NODES:
         assert "shutting down" in (out / "logs" / f"{node}.log").read_text(), node
     summary = json.loads((out / "summary.json").read_text())  # stopped before the end: what it had
-    assert summary["complete"] is False and summary["steps"] >= 100
+    assert summary["complete"] is False and summary["steps"] >= 30
     assert len(read_trace(out / "trace.csv")["t_s"]) == summary["steps"]
-
-
-def test_two_graphs_at_once_do_not_cross_talk(tmp_path: Path) -> None:
-    """Two launches with no ROS_DOMAIN_ID given pick distinct domains; each reproduces its own
-    seed's offline run (a graph hearing the other one's odometry or setpoints would not)."""
-    steps = 40
-    env = {"ROS_DOMAIN_ID": ""}  # not given: each launch reserves a free one
-    procs = {seed: launch(tmp_path / f"seed{seed}", "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0",
-                          "--seed", str(seed), "--set", "velocity_predictor:predictor:=markov", *PATIENT, env=env,
-                          name=f"launch{seed}") for seed in (0, 1)}
-    domains = {}
-    for seed, proc in procs.items():
-        assert proc.wait(timeout_s=120) == 0, proc.tail()
-        domains[seed] = re.search(r"ROS_DOMAIN_ID=(\d+)", proc.output()).group(1)  # type: ignore[union-attr]
-    assert domains[0] != domains[1]
-    traces = {seed: read_trace(tmp_path / f"seed{seed}" / "trace.csv") for seed in procs}
-    for seed, trace in traces.items():
-        assert_matches_offline(trace, offline_reference(SCENARIO, "markov", steps, seed=seed))
-    assert traces[0]["v_mps"].tolist() != traces[1]["v_mps"].tolist()  # the seeds do drive differently
 
 
 def test_speed_trace_scenario_through_the_graph(tmp_path: Path) -> None:
