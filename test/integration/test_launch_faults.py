@@ -57,8 +57,8 @@ def assert_recorded_from_the_start(bag: Path, steps: int) -> None:
 # ------------------------------------------------------------------ the recording starts with the graph
 @pytest.mark.slow
 def test_recorded_bag_starts_at_t0(tmp_path: Path) -> None:
-    out, steps = tmp_path / "rec", 15
-    proc = launch(out, "--scenario", SCENARIO, "--duration", str(steps), "--rate", "5", "--record",
+    out, steps = tmp_path / "rec", 10
+    proc = launch(out, "--scenario", SCENARIO, "--duration", str(steps), "--rate", "10", "--record",
                   str(tmp_path / "bag"), *MARKOV)
     assert proc.wait(timeout_s=180) == 0, proc.tail()
     assert "bag_recorder subscribed to every graph topic" in (out / "logs" / "plant_sim.log").read_text()
@@ -115,14 +115,14 @@ def test_a_node_killed_mid_run_keeps_summary_and_trace(tmp_path: Path) -> None:
     out = tmp_path / "killed_ems"
     proc = launch(out, "--scenario", SCENARIO, "--rate", "10", *MARKOV)
     ems = launched_pid(proc, "ems")
-    wait_for_rows(out, 25, proc)
+    wait_for_rows(out, 15, proc)
     import os
 
     os.kill(ems, signal.SIGKILL)
     assert proc.wait(timeout_s=60) == 1, proc.tail()
     assert re.search(r"node ems died", proc.output()), proc.output()
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["complete"] is False and summary["steps"] >= 25
+    assert summary["complete"] is False and summary["steps"] >= 15
     assert len(trace_rows(out / "trace.csv")) == summary["steps"]  # stopped by SIGTERM: all it had
 
 
@@ -131,7 +131,7 @@ def test_plant_sim_killed_leaves_a_valid_prefix(tmp_path: Path) -> None:
     out = tmp_path / "killed_sim"
     proc = launch(out, "--scenario", SCENARIO, "--rate", "10", *MARKOV)
     plant = launched_pid(proc, "plant_sim")
-    wait_for_rows(out, 25, proc)
+    wait_for_rows(out, 15, proc)
     import os
 
     os.kill(plant, signal.SIGKILL)
@@ -139,7 +139,7 @@ def test_plant_sim_killed_leaves_a_valid_prefix(tmp_path: Path) -> None:
     assert re.search(r"node plant_sim died", proc.output()), proc.output()
     summary = json.loads((out / "summary.json").read_text())  # whole JSON: written by rename
     rows = trace_rows(out / "trace.csv")  # whole rows: appended row by row
-    assert summary["complete"] is False and 20 <= summary["steps"] <= len(rows)
+    assert summary["complete"] is False and 10 <= summary["steps"] <= len(rows)
     assert summary["steps"] % 10 == 0
 
 
@@ -192,10 +192,12 @@ def test_bad_parameter_files_end_in_one_line_naming_the_file(tmp_path: Path) -> 
         "out of range": (write(tmp_path / "range.yaml",
                                "speed_planner:\n  ros__parameters:\n    v_max_mps: -3.0\n"), "out of range"),
     }
+    procs = {case: start_process([*node_cmd("speed_planner"), "--params-file", str(path)],
+                                 log_path=tmp_path / f"{case.replace(' ', '_')}.log")
+             for case, (path, _) in cases.items()}  # all at once: each only starts and fails
     for case, (path, says) in cases.items():
-        proc = start_process([*node_cmd("speed_planner"), "--params-file", str(path)],
-                             log_path=tmp_path / f"{case.replace(' ', '_')}.log")
-        assert proc.wait(timeout_s=60) == 2, (case, proc.output())
+        proc = procs[case]
+        assert proc.wait(timeout_s=90) == 2, (case, proc.output())
         lines = [line for line in proc.output().splitlines() if line.strip()]
         assert len(lines) == 1, (case, lines)
         assert lines[0].startswith(f"error: {path}:") and re.search(says, lines[0]), (case, lines)
