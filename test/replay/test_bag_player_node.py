@@ -24,6 +24,9 @@ pytest.importorskip("rclpy")
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
 
 RATE = 20.0
+# The recorder and the player start together (their imports overlap, ~2 s saved a test): the player
+# plays once the recorder subscribes to what it plays and every subscription is matched.
+AFTER_THE_RECORDER = ("-p", "wait_for_nodes:=[bag_recorder]", "-p", "wait_for_subscribers_s:=60.0")
 
 
 @pytest.fixture(scope="module")
@@ -43,19 +46,21 @@ def play_and_record(
     start_proc: Callable[..., Proc], bag: Path, out: Path, topics: tuple[str, ...] | None, *player_params: str
 ) -> Proc:
     """Play ``topics`` (None: the player's default) into a recorder of those topics + /clock."""
-    record = [*(topics or REQUIRED_INPUT_TOPICS), TOPIC_CLOCK]
+    record = [TOPIC_CLOCK, *(topics or REQUIRED_INPUT_TOPICS)]  # /clock subscribed first, before the waited-for ones
     rec = start_proc(
         ["-m", "tracked_ems.ros.nodes.bag_recorder_node", "--ros-args", "-p", f"output:={out}",
          "-p", f"topics:=[{','.join(record)}]"],
         python=True, name="recorder",
     )  # fmt: skip
-    rec.wait_for_output(r"recording to", timeout_s=30)
     chosen = ["-p", f"topics:=[{','.join(topics)}]"] if topics else []
     player = start_proc(
-        ["-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}", *chosen, *player_params],
+        ["-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={bag}", *chosen,
+         *AFTER_THE_RECORDER, *player_params],
         python=True, name="player",
     )  # fmt: skip
-    assert player.wait(timeout_s=60) == 0, player.tail()
+    assert player.wait(timeout_s=90) == 0, player.tail()
+    assert "starting without subscribers" not in player.output(), player.tail()
+    rec.wait_for_output(r"recording to", timeout_s=30)
     rec.send_signal(signal.SIGINT)
     assert rec.wait(timeout_s=30) == 0, rec.tail()
     return player
@@ -116,14 +121,14 @@ def test_a_stalled_player_keeps_the_spacing_or_catches_up(
          "-p", "topics:=[/vehicle/odom]"],
         python=True, name="recorder",
     )  # fmt: skip
-    rec.wait_for_output(r"recording to", timeout_s=30)
     player = start_proc(
         ["-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={source_bag}",
          "-p", "topics:=[/vehicle/odom]", "-p", "end_offset_s:=3.0", "-p", "clock:=false",
-         "-p", f"keep_spacing:={str(keep_spacing).lower()}"],
+         "-p", f"keep_spacing:={str(keep_spacing).lower()}", *AFTER_THE_RECORDER],
         python=True, name="player",
     )  # fmt: skip
-    player.wait_for_output(r"playing 3.000 s of bag", timeout_s=30)
+    player.wait_for_output(r"playing 3.000 s of bag", timeout_s=90)
+    assert "starting without subscribers" not in player.output(), player.tail()
     time.sleep(1.0)
     player.send_signal(signal.SIGSTOP)
     time.sleep(0.6)
