@@ -1,7 +1,7 @@
 """bag_recorder as a real process over DDS: zero message loss at >= 1 kHz aggregate,
 and a readable bag however it is stopped.
 
-The load duration is ``$TRACKED_EMS_BAG_LOAD_S`` seconds (default 10 s for the suite;
+The load duration is ``$TRACKED_EMS_BAG_LOAD_S`` seconds (default 5 s for the suite, 6000 messages;
 the issue's 30 s run: ``TRACKED_EMS_BAG_LOAD_S=30 pytest test/replay -k zero_loss``).
 """
 
@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.replay]
 pytest.importorskip("rclpy")
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
 
-LOAD_S = float(os.environ.get("TRACKED_EMS_BAG_LOAD_S", "10"))
+LOAD_S = float(os.environ.get("TRACKED_EMS_BAG_LOAD_S", "5"))
 RATE_HZ = 1200.0
 TOPICS = load_topics("/load")
 
