@@ -22,8 +22,12 @@ SCENARIO = "stop_and_go"
 MARKOV = ("--set", "velocity_predictor:predictor:=markov")  # the fastest predictor to start
 
 
-def launch(out: Path, *args: str) -> Proc:
-    return start_process([str(LAUNCH), "--out", str(out), *args], log_path=out.parent / f"{out.name}-launch.log")
+def launch(out: Path, *args: str, env: dict[str, str] | None = None) -> Proc:
+    return start_process([str(LAUNCH), "--out", str(out), *args], log_path=out.parent / f"{out.name}-launch.log",
+                         env=env)
+
+
+FREE_DOMAIN = {"ROS_DOMAIN_ID": ""}  # launch_graph.sh reserves a free domain: two launches at once never meet
 
 
 def stamp_s(msg: object) -> float:
@@ -111,34 +115,34 @@ def wait_for_rows(out: Path, n: int, proc: Proc) -> None:
 
 
 @pytest.mark.slow
-def test_a_node_killed_mid_run_keeps_summary_and_trace(tmp_path: Path) -> None:
-    out = tmp_path / "killed_ems"
-    proc = launch(out, "--scenario", SCENARIO, "--rate", "10", *MARKOV)
-    ems = launched_pid(proc, "ems")
-    wait_for_rows(out, 15, proc)
+def test_a_killed_node_keeps_summary_and_trace(tmp_path: Path) -> None:
+    """Two launches at once, each on its own free domain: in one the ems node is killed, in the
+    other plant_sim (one test: the two graphs start together, their start-ups overlap)."""
     import os
 
-    os.kill(ems, signal.SIGKILL)
-    assert proc.wait(timeout_s=60) == 1, proc.tail()
-    assert re.search(r"node ems died", proc.output()), proc.output()
-    summary = json.loads((out / "summary.json").read_text())
+    outs = {name: tmp_path / f"killed_{name}" for name in ("ems", "plant_sim")}
+    procs = {name: launch(out, "--scenario", SCENARIO, "--rate", "10", *MARKOV, env=FREE_DOMAIN)
+             for name, out in outs.items()}
+    try:
+        pids = {name: launched_pid(proc, name) for name, proc in procs.items()}
+        for name, proc in procs.items():
+            wait_for_rows(outs[name], 15, proc)
+            os.kill(pids[name], signal.SIGKILL)
+        for name, proc in procs.items():
+            assert proc.wait(timeout_s=60) == 1, proc.tail()
+            assert re.search(rf"node {name} died", proc.output()), proc.output()
+    finally:
+        for proc in procs.values():
+            proc.stop()  # a no-op once the launch has ended; else SIGINT stops the whole graph
+
+    # ems killed: plant_sim, stopped by SIGTERM, writes all it had
+    summary = json.loads((outs["ems"] / "summary.json").read_text())
     assert summary["complete"] is False and summary["steps"] >= 15
-    assert len(trace_rows(out / "trace.csv")) == summary["steps"]  # stopped by SIGTERM: all it had
+    assert len(trace_rows(outs["ems"] / "trace.csv")) == summary["steps"]
 
-
-@pytest.mark.slow
-def test_plant_sim_killed_leaves_a_valid_prefix(tmp_path: Path) -> None:
-    out = tmp_path / "killed_sim"
-    proc = launch(out, "--scenario", SCENARIO, "--rate", "10", *MARKOV)
-    plant = launched_pid(proc, "plant_sim")
-    wait_for_rows(out, 15, proc)
-    import os
-
-    os.kill(plant, signal.SIGKILL)
-    assert proc.wait(timeout_s=60) == 1, proc.tail()
-    assert re.search(r"node plant_sim died", proc.output()), proc.output()
-    summary = json.loads((out / "summary.json").read_text())  # whole JSON: written by rename
-    rows = trace_rows(out / "trace.csv")  # whole rows: appended row by row
+    # plant_sim killed: a valid prefix
+    summary = json.loads((outs["plant_sim"] / "summary.json").read_text())  # whole JSON: written by rename
+    rows = trace_rows(outs["plant_sim"] / "trace.csv")  # whole rows: appended row by row
     assert summary["complete"] is False and 10 <= summary["steps"] <= len(rows)
     assert summary["steps"] % 10 == 0
 
@@ -206,10 +210,10 @@ def test_bad_parameter_files_end_in_one_line_naming_the_file(tmp_path: Path) -> 
 @pytest.mark.slow
 def test_a_directory_as_scenario_ends_the_launch_naming_plant_sim(tmp_path: Path) -> None:
     proc = start_process(node_cmd("plant_sim", scenario=str(tmp_path)), log_path=tmp_path / "plant_sim.log")
+    launched = launch(tmp_path / "dir", "--scenario", str(tmp_path), *MARKOV, env=FREE_DOMAIN)  # at once
     assert proc.wait(timeout_s=60) == 2
     lines = [line for line in proc.output().splitlines() if line.strip()]
     assert len(lines) == 1 and str(tmp_path) in lines[0] and "directory" in lines[0].lower(), lines
-    launched = launch(tmp_path / "dir", "--scenario", str(tmp_path), *MARKOV)
     assert launched.wait(timeout_s=90) == 1
     assert re.search(r"node plant_sim died \(exit code 2\)", launched.output()), launched.output()
     assert "Traceback" not in launched.output()
