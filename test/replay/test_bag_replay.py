@@ -43,7 +43,7 @@ def replay(bag: Path, out: Path, *args: str) -> tuple[int, str, dict[str, Any] |
 
 def replay_here(capfd: Capfd, bag: Path, out: Path, *args: str) -> tuple[int, str, dict[str, Any] | None]:
     """:func:`replay` in this process, through ``tracked_ems.cli.main`` (the same code without a
-    process start and its ~3 s of imports; the reference bags above and the damage fuzz run as
+    process start and its ~3 s of imports; the default reference bag and the damage fuzz run as
     processes too)."""
     capfd.readouterr()
     code = main(["replay", str(bag), "--json", str(out), *args])
@@ -62,8 +62,11 @@ def test_bags_are_present_and_small() -> None:
 
 
 @pytest.mark.parametrize("bag", BAGS, ids=lambda p: p.name)
-def test_offline_replay_reproduces_the_recorded_setpoints(bag: Path, tmp_path: Path) -> None:
-    code, stderr, out = replay(bag, tmp_path / "out.json", "--compare")
+def test_offline_replay_reproduces_the_recorded_setpoints(bag: Path, tmp_path: Path, capfd: Capfd) -> None:
+    if bag == DEFAULT_BAG:  # the command as a user runs it, a process
+        code, stderr, out = replay(bag, tmp_path / "out.json", "--compare")
+    else:
+        code, stderr, out = replay_here(capfd, bag, tmp_path / "out.json", "--compare")
     assert code == 0, stderr[-3000:]
     assert out is not None and out["truncated"] is None
     c = out["compare"]
