@@ -1,4 +1,4 @@
-"""A bag played by bag_player (x5, /clock) through the live speed_planner, velocity_predictor
+"""A bag played by bag_player (x10, /clock) through the live speed_planner, velocity_predictor
 and ems nodes (separate processes, use_sim_time) gives the setpoints recorded in the bag.
 
 The player plays the plant's next local path at its stamp (not when the recorder got it,
@@ -26,7 +26,7 @@ pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (
 
 BAG = REPO_ROOT / "bags" / "default_300s"
 WINDOW_S = 60.0
-RATE = 5.0
+RATE = 10.0
 NODES = ("speed_planner", "velocity_predictor", "ems")
 MIN_EQUAL_FRACTION = 0.98
 
