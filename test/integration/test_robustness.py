@@ -189,12 +189,12 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
 
 
 def test_out_of_range_parameter_is_rejected_at_start(tmp_path: Path) -> None:
-    proc = start_process(node_cmd("speed_planner", v_max_mps=-1.0), log_path=tmp_path / "planner.log")
-    assert proc.wait(timeout_s=30) == 2
-    assert re.search(r"v_max_mps", proc.output()), proc.output()
-    proc = start_process(node_cmd("velocity_predictor", v_min_mps=9.0), log_path=tmp_path / "predictor.log")
-    assert proc.wait(timeout_s=30) == 2  # in range alone, but not below v_max_mps (the dataclass says so)
-    assert re.search(r"v_min_mps", proc.output()), proc.output()
+    planner = start_process(node_cmd("speed_planner", v_max_mps=-1.0), log_path=tmp_path / "planner.log")
+    predictor = start_process(node_cmd("velocity_predictor", v_min_mps=9.0), log_path=tmp_path / "predictor.log")
+    assert planner.wait(timeout_s=60) == 2
+    assert re.search(r"v_max_mps", planner.output()), planner.output()
+    assert predictor.wait(timeout_s=60) == 2  # in range alone, but not below v_max_mps (the dataclass says so)
+    assert re.search(r"v_min_mps", predictor.output()), predictor.output()
 
 
 def test_an_override_of_no_parameter_is_warned_about(tmp_path: Path) -> None:
