@@ -123,13 +123,13 @@ def test_a_stalled_player_keeps_the_spacing_or_catches_up(
     )  # fmt: skip
     player = start_proc(
         ["-m", "tracked_ems.ros.nodes.bag_player_node", "--ros-args", "-p", f"bag:={source_bag}",
-         "-p", "topics:=[/vehicle/odom]", "-p", "end_offset_s:=3.0", "-p", "clock:=false",
+         "-p", "topics:=[/vehicle/odom]", "-p", "end_offset_s:=2.0", "-p", "clock:=false",
          "-p", f"keep_spacing:={str(keep_spacing).lower()}", *AFTER_THE_RECORDER],
         python=True, name="player",
     )  # fmt: skip
-    player.wait_for_output(r"playing 3.000 s of bag", timeout_s=90)
+    player.wait_for_output(r"playing 2.000 s of bag", timeout_s=90)
     assert "starting without subscribers" not in player.output(), player.tail()
-    time.sleep(1.0)
+    time.sleep(0.5)  # the stall half a second in: 1.5 s of odometry after it
     player.send_signal(signal.SIGSTOP)
     time.sleep(0.6)
     player.send_signal(signal.SIGCONT)
@@ -138,7 +138,7 @@ def test_a_stalled_player_keeps_the_spacing_or_catches_up(
     assert rec.wait(timeout_s=30) == 0, rec.tail()
 
     received = np.array([m.time_ns for m in BagReader(out).raw_messages(["/vehicle/odom"])]) / NS
-    assert received.size == 60, received.size
+    assert received.size == 40, received.size
     gaps = np.diff(received)
     stall = int(np.argmax(gaps))
     assert gaps[stall] > 0.4  # the stall is in the recording
