@@ -25,8 +25,8 @@ pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (
 from tracked_ems.errors import InputError  # noqa: E402
 from tracked_ems.ros import convert  # noqa: E402
 
-pytestmark = pytest.mark.slow  # 9 x 300 examples: about 15 s on a 2-core machine (1000 took ~45 s)
-EXAMPLES = settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck))
+pytestmark = pytest.mark.slow  # 9 x 1000 examples (the issue: >= 1000 each, no DDS): ~45 s on a 2-core machine
+EXAMPLES = settings(max_examples=1000, deadline=None, suppress_health_check=list(HealthCheck))
 
 FLOAT64 = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
