@@ -124,6 +124,7 @@ def read_table(path: str | Path, max_rows: int = MAX_ROWS) -> Table:
     if header is None:
         raise InputError(f"{file}: empty file")
     if len(set(header)) != len(header):
-        raise InputError(f"{file}: repeated column names in the header ({','.join(header)})")
+        repeated = sorted({name for name in header if header.count(name) > 1})
+        raise InputError(f"{file}: repeated column names in the header: {', '.join(map(repr, repeated))}")
     cells = {name: tuple(row[i] for row in rows) for i, name in enumerate(header)}
     return Table(str(file), tuple(header), cells, tuple(lines))
