@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The node graph: plant_sim, speed_planner, velocity_predictor and ems (and bag_recorder with
-# --record), on sim time from plant_sim's /clock, each with its config/<node>.yaml.
+# The node graph: plant_sim, speed_planner, velocity_predictor, energy_planner and ems (and
+# bag_recorder with --record), on sim time from plant_sim's /clock, each with its config/<node>.yaml.
 #
 #   scripts/launch_graph.sh [--scenario FILE|NAME] [--duration S] [--rate X] [--record DIR]
 #                           [--out DIR] [--domain ID] [--predictor NAME] [--seed N]
@@ -69,7 +69,7 @@ overrides+=("${sets[@]}")
 # Every override names a node and a parameter it declares, with a value of its type: else one line, exit 2.
 "$VIRTUAL_ENV/bin/python" -m tracked_ems.ros.overrides "${overrides[@]}" || exit 2
 declare -A value_of=()
-declare -a p_plant_sim=() p_speed_planner=() p_velocity_predictor=() p_ems=()
+declare -a p_plant_sim=() p_speed_planner=() p_velocity_predictor=() p_energy_planner=() p_ems=()
 for item in "${overrides[@]}"; do value_of[${item%%:=*}]="${item#*:=}"; done
 for item in "${overrides[@]}"; do  # in first-seen order, with the last value
     key="${item%%:=*}"
@@ -133,6 +133,7 @@ fi
 # shellcheck disable=SC2046  # word splitting of node_args (paths without spaces) is intended
 {
     start ems "$VIRTUAL_ENV/bin/ems" $(node_args ems) "${p_ems[@]}"
+    start energy_planner "$VIRTUAL_ENV/bin/energy_planner" $(node_args energy_planner) "${p_energy_planner[@]}"
     start velocity_predictor "$VIRTUAL_ENV/bin/velocity_predictor" $(node_args velocity_predictor) \
         "${p_velocity_predictor[@]}"
     start speed_planner "$VIRTUAL_ENV/bin/speed_planner" $(node_args speed_planner) "${p_speed_planner[@]}"

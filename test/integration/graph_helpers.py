@@ -15,7 +15,7 @@ import numpy as np
 from helpers import REPO_ROOT, wait_for
 
 BIN = Path(sys.executable).parent
-NODES = ("ems", "velocity_predictor", "speed_planner", "plant_sim")
+NODES = ("ems", "energy_planner", "velocity_predictor", "speed_planner", "plant_sim")
 LAUNCH = REPO_ROOT / "scripts" / "launch_graph.sh"
 
 
@@ -72,9 +72,11 @@ def read_trace(path: Path) -> dict[str, np.ndarray]:
         "mode": np.array([r["mode"] for r in rows])}
 
 
-def offline_reference(scenario: str, predictor: str, steps: int, seed: int = 0) -> Any:
-    """``run_mpc`` on the first ``steps`` steps of the drive: what the graph must reproduce."""
+def offline_reference(scenario: str, predictor: str, steps: int, seed: int = 0, cost: str | None = None) -> Any:
+    """``run_mpc`` on the first ``steps`` steps of the drive (the whole route ahead: the route cost's
+    charge plans see past the cut): what the graph must reproduce. ``cost``: another MPC cost."""
     from tracked_ems.ems.controller import plan_horizon_steps
+    from tracked_ems.ems.mpc import load_mpc_params
     from tracked_ems.model.powertrain import load_powertrain
     from tracked_ems.sim.drivers import drive_scenario
     from tracked_ems.sim.scenario import load_scenario
@@ -87,7 +89,8 @@ def offline_reference(scenario: str, predictor: str, steps: int, seed: int = 0) 
                   grade_rad=drive.grade_rad[:n], rolling_resistance=drive.rolling_resistance[:n],
                   yaw_rate_radps=drive.yaw_rate_radps[:n], curvature_1pm=drive.curvature_1pm[:n],
                   plan_mps=drive.plan_mps[:n])
-    return run_mpc(cut, load_powertrain(), predictor)
+    params = None if cost is None else replace(load_mpc_params(), cost=cost)
+    return run_mpc(cut, load_powertrain(), predictor, params=params)
 
 
 def assert_matches_offline(trace: dict[str, np.ndarray], offline: Any, rel: float = 5e-3) -> dict[str, float]:

@@ -28,7 +28,9 @@ def launch(out: Path, *args: str, env: dict[str, str] | None = None, name: str =
 
 def test_graph_equals_the_offline_loop(tmp_path: Path) -> None:
     """Default predictor (CNN-LSTM, shipped weights), as fast as the lockstep allows: a setpoint
-    every control period, and fuel and SOC equal to `run_mpc` on the same scenario within 0.5 %."""
+    every control period, and fuel and SOC equal to `run_mpc` on the same scenario within 0.5 %,
+    the route cost included (energy_planner runs on plant_sim's route; the terminal cost alone
+    burns more than twice the fuel over these 2 min)."""
     steps = 120
     out = tmp_path / "graph"
     proc = launch(out, "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0", *PATIENT)
@@ -46,6 +48,9 @@ def test_graph_equals_the_offline_loop(tmp_path: Path) -> None:
     offline = offline_reference(SCENARIO, "cnn_lstm", steps)
     diff = assert_matches_offline(trace, offline)
     assert list(trace["mode"]) == [m.name.lower() for m in offline.modes]
+    assert offline.extra["cost"] == "route" and offline.extra["charge_plans"] >= 2
+    terminal = offline_reference(SCENARIO, "cnn_lstm", steps, cost="terminal")
+    assert abs(terminal.fuel_g - offline.fuel_g) > 0.1 * offline.fuel_g  # so the graph did use the plans
     print(f"graph vs offline over {steps} steps: fuel {diff['fuel_rel']:.2e}, SOC {diff['soc_rel']:.2e} (relative)")
 
 

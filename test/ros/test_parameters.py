@@ -35,7 +35,7 @@ def test_descriptors_carry_ranges_descriptions_and_choices(node) -> None:  # typ
     assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (3, 100_000)
     assert "SOC grid" in d.description
     (cost,) = node.describe_parameters(["mpc.cost"])
-    assert cost.additional_constraints == "one of: terminal, eq4"
+    assert cost.additional_constraints == "one of: route, terminal, eq4"
     (pull,) = node.describe_parameters(["mpc.soc_pull_g_per_soc2"])
     assert pull.floating_point_range[0].from_value == 0.0 and pull.description.endswith("[g]")
 

@@ -25,4 +25,14 @@ def test_input_topic_sets() -> None:
     assert set(topics.REQUIRED_INPUT_TOPICS) | topics.OPTIONAL_INPUT_TOPICS == set(topics.INPUT_TOPICS)
     assert topics.TOPIC_SETPOINT not in topics.INPUT_TOPICS
     assert set(topics.INPUT_TOPICS) <= set(topics.GRAPH_TOPICS)
-    assert {topics.TOPIC_PATH, topics.TOPIC_SPEED_LIMITS} == topics.LATCHED_TOPICS
+    assert {topics.TOPIC_PATH, topics.TOPIC_SPEED_LIMITS, topics.TOPIC_ROUTE, topics.TOPIC_ROUTE_SPEED_LIMITS,
+            topics.TOPIC_CHARGE_PLAN} == topics.LATCHED_TOPICS
+
+
+def test_the_charge_plan_carries_a_liveliness_lease() -> None:
+    """A killed energy planner stays discovered for ~20 s; its lease tells the EMS within 0.5 s."""
+    from rclpy.qos import LivelinessPolicy
+
+    qos = topics.qos_of(topics.TOPIC_CHARGE_PLAN)
+    assert qos.liveliness == LivelinessPolicy.AUTOMATIC
+    assert qos.liveliness_lease_duration.nanoseconds == int(topics.CHARGE_PLAN_LEASE_S * 1e9)

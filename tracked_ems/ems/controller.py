@@ -165,6 +165,7 @@ class ControllerInputs:
     forecast_error: str = ""  # non-empty: the latest forecast received was malformed
     route: RoutePosition | None = None
     charge_plan: ChargePlan | None = None  # the latest route charge plan received
+    charge_plan_error: str = ""  # without a plan: why (malformed, its publisher gone), for the reason
 
     @property
     def state_t_s(self) -> float | None:
@@ -284,7 +285,7 @@ class EmsController:
             else:
                 assert speeds is not None
                 p_req = demand_forecast_w(v_now, speeds, dt, self.road, vehicle, preview, s_now)
-            terminal, note = self._route_terminal(inputs.charge_plan, t_s, v_now, speeds)
+            terminal, note = self._route_terminal(inputs.charge_plan, t_s, v_now, speeds, inputs.charge_plan_error)
             decision = self.strategy.decide(
                 EmsInputs(t_s, battery.soc, genset.engine_speed_rpm, p_req, terminal, note), dt)
             if directive.reason:
@@ -324,10 +325,10 @@ class EmsController:
         return plan.vehicle_s_m + self.odometer_m - at_plan
 
     def _route_terminal(self, plan: ChargePlan | None, t_s: float, v_now_mps: float,
-                        speeds_mps: FloatArray | None) -> tuple[TerminalCost | None, str]:
+                        speeds_mps: FloatArray | None, error: str = "") -> tuple[TerminalCost | None, str]:
         """The charge plan's cost-to-go where the horizon ends, or why there is none."""
         if plan is None:
-            return None, "no charge plan"
+            return None, error or "no charge plan"
         if not plan.fresh(t_s):
             return None, f"charge plan stale (made at {plan.t_s:.1f} s, valid until {plan.valid_until_s:.1f} s)"
         s_now = self.route_position_m(plan, t_s)

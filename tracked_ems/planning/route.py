@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tracked_ems.errors import InputError
+from tracked_ems.planning.curvature import arc_length_on_path_m
 from tracked_ems.planning.params import PlannerParams
 from tracked_ems.planning.speed_planner import plan_speed
 
@@ -28,6 +29,10 @@ FloatArray = NDArray[np.float64]
 MAX_GRADE_RAD = math.pi / 4
 STOP_CLEARANCE_M = 1.0  # a stop closer behind or ahead than this counts as the one the vehicle stands at
 PLAN_SPACING_M = 5.0  # route segments longer than this are subdivided for the speed plan (eq. 2-3 need points)
+STANDSTILL_CREEP_M = 1e-6  # arc length a scheduled route adds where it stands (its arc length rises strictly)
+# Where the vehicle is searched for on the route, around its last known arc length (behind, ahead): far
+# more than a control period's drive, far less than a lap, so a route that laps a loop keeps the lap.
+PROJECTION_WINDOW_M = (20.0, 200.0)
 
 
 @dataclass(frozen=True)
@@ -38,7 +43,8 @@ class Route:
     there; a path route always ends with a stop at its last point (added if missing).
     ``schedule_t_s``: a trace route's scheduled time at each point (non-decreasing; equal
     times only where the speed is 0, i.e. a stop); None for a path route, whose speeds the
-    planner chooses.
+    planner chooses. ``x_m``/``y_m``: the points' positions in the route's frame, when known (a
+    route received from the autonomy stack), to place the vehicle on it (:func:`route_arc_length_m`).
     """
 
     route_id: str
@@ -49,13 +55,17 @@ class Route:
     stops_s_m: FloatArray = field(default_factory=lambda: np.zeros(0))
     dwell_s: FloatArray = field(default_factory=lambda: np.zeros(0))
     schedule_t_s: FloatArray | None = None
+    x_m: FloatArray | None = None
+    y_m: FloatArray | None = None
 
     def __post_init__(self) -> None:
         s = self.s_m
         n = s.size
         if n < 2 or not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0.0):
             raise InputError(f"route {self.route_id!r}: needs >= 2 points with finite, strictly increasing arc length")
-        for name in ("curvature_1pm", "grade_rad", "v_max_mps", "schedule_t_s"):
+        if (self.x_m is None) != (self.y_m is None):
+            raise InputError(f"route {self.route_id!r}: positions need both x_m and y_m")
+        for name in ("curvature_1pm", "grade_rad", "v_max_mps", "schedule_t_s", "x_m", "y_m"):
             values = getattr(self, name)
             if values is None:
                 continue
@@ -78,6 +88,24 @@ class Route:
     @property
     def scheduled(self) -> bool:
         return self.schedule_t_s is not None
+
+
+def route_arc_length_m(route: Route, x_m: float, y_m: float, near_s_m: float | None = None) -> float:
+    """The arc length on ``route`` of the position (``x_m``, ``y_m``): the nearest point of the route's
+    polyline (Frenet s), clamped to the route.
+
+    With ``near_s_m`` (the last known arc length) only ``PROJECTION_WINDOW_M`` around it is searched
+    and the result never falls behind it: progress along a mission route is monotone, and where a
+    route comes back over itself (laps of a closed loop, an out-and-back) the vehicle stays on the
+    pass it is driving. Without it the whole route is searched; of equally near points, the first."""
+    if route.x_m is None or route.y_m is None:
+        raise InputError(f"route {route.route_id!r}: no positions to place the vehicle on")
+    if not (math.isfinite(x_m) and math.isfinite(y_m)):
+        raise InputError(f"route {route.route_id!r}: the vehicle's position must be finite, got ({x_m}, {y_m})")
+    s = arc_length_on_path_m(x_m, y_m, route.x_m, route.y_m, route.s_m, near_s_m, PROJECTION_WINDOW_M)
+    if near_s_m is not None:
+        s = max(s, near_s_m)
+    return min(max(s, float(route.s_m[0])), float(route.s_m[-1]))
 
 
 @dataclass(frozen=True)

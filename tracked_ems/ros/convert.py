@@ -21,6 +21,15 @@ Conventions on the wire (DESIGN.md "Topics", SI units):
   place for them.
 - ``/planning/speed_profile``: the planner's profile at its path stations (dt_s = 0), s_m from
   the vehicle (s_m[0] = 0); s_offset_m is the vehicle's arc length on the local path.
+- ``/planning/route`` (nav_msgs/Path, the whole mission route; see ``route_from_msg``): the poses'
+  positions in order; arc length along the polyline; curvature smoothed from the points; grade from
+  z (atan dz/ds, a pose's grade is that of the segment leaving it); a stop = two consecutive poses
+  at the same position, its dwell the later stamp minus the earlier. A route whose every pose is
+  stamped in time order, later wherever the position changes, is a schedule (a speed trace):
+  scheduled times = stamps - the first pose's stamp. Route id: ``<frame_id>@<header stamp>``.
+  Speed limits travel beside it, as the local path's do: ``/planning/route_speed_limits``
+  (PointCloud2, the route's stamp, one point per pose, FLOAT64 field ``v_max_mps``; optional).
+- ``/ems/charge_plan`` (tracked_ems_msgs/ChargePlan): a core ChargePlan; the cost-to-go row-major.
 """
 
 from __future__ import annotations
@@ -39,13 +48,18 @@ from numpy.typing import ArrayLike, NDArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, PointCloud2, PointField
 
+from tracked_ems.ems.charge_plan import MAX_PLAN_STAGES, ChargePlan
 from tracked_ems.ems.controller import STAMP_TOLERANCE_S as STAMP_TOLERANCE_S  # one home: the control step
 from tracked_ems.ems.forecast import RoadPoints
 from tracked_ems.ems.strategy import Decision, Mode
 from tracked_ems.errors import InputError
 from tracked_ems.model.genset import GensetSetpoint as CoreSetpoint
+from tracked_ems.planning.curvature import MAX_PATH_POINTS, path_geometry
+from tracked_ems.planning.params import PlannerParams
 from tracked_ems.planning.resample import profile_from_speeds
+from tracked_ems.planning.route import STANDSTILL_CREEP_M, Route
 from tracked_ems.planning.speed_planner import SpeedProfile as CoreProfile
+from tracked_ems_msgs.msg import ChargePlan as ChargePlanMsg
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
 if TYPE_CHECKING:  # only the type: importing sim costs every node ~2 s of start-up (scipy.signal)
@@ -219,6 +233,148 @@ def path_attributes_from_msg(msg: Any) -> PathAttributes:
     if "s_m" in values and np.any(np.diff(values["s_m"]) <= 0.0):
         raise InputError("path attributes: s_m must increase strictly")
     return PathAttributes(stamp_to_s(msg.header.stamp), **values)
+
+
+# ------------------------------------------------------------------ mission route
+ROUTE_STOP_MATCH_M = 1e-6  # a stop this close to a route point is at that point (else one is added)
+_PLANNER_DEFAULTS = PlannerParams()
+
+
+@dataclass(frozen=True)
+class RouteSample:
+    """A route message as the core's Route, with the frame it is in and, for a schedule, the time
+    its first pose is scheduled at (the header stamp for a path route)."""
+
+    t_s: float
+    frame_id: str
+    route: Route
+    start_t_s: float
+
+
+def route_msgs(route: Route, t_s: float, frame_id: str,
+               start_t_s: float | None = None) -> tuple[Path, PointCloud2 | None]:
+    """A route with positions (``Route.x_m``/``y_m``) as nav_msgs/Path and, when it has speed limits,
+    their PointCloud2 (one point per pose), encoded as ``route_from_msg`` reads them; a schedule's
+    poses are stamped ``start_t_s`` (default ``t_s``) + their scheduled time."""
+    if route.x_m is None or route.y_m is None:
+        raise InputError(f"route {route.route_id!r}: no positions to send")
+    s_m, x_m, y_m, grade = route.s_m, route.x_m, route.y_m, route.grade_rad
+    v_max = route.v_max_mps
+    stops = np.zeros(0) if route.scheduled else route.stops_s_m
+    new = [float(stop) for stop in stops if np.min(np.abs(s_m - stop)) > ROUTE_STOP_MATCH_M]
+    if new:  # a stop between two points gets a point of its own
+        s_all = np.union1d(s_m, new)
+        x_m, y_m, grade = (np.interp(s_all, s_m, values) for values in (x_m, y_m, grade))
+        v_max = None if v_max is None else np.interp(s_all, s_m, v_max)
+        s_m = s_all
+    chord = np.hypot(np.diff(x_m), np.diff(y_m))
+    z_m = np.concatenate(([0.0], np.cumsum(np.tan(grade[:-1]) * chord)))
+    start = t_s if start_t_s is None else start_t_s
+    stamps = np.full(s_m.size, t_s) if route.schedule_t_s is None else start + route.schedule_t_s
+    dwell_at = {int(np.argmin(np.abs(s_m - stop))): float(d) for stop, d in zip(stops, route.dwell_s, strict=True)}
+    msg = Path()
+    msg.header.stamp, msg.header.frame_id = time_msg(t_s), frame_id
+    pose_point: list[int] = []  # the route point of each pose
+    for i, (x_i, y_i, z_i, stamp_i) in enumerate(zip(x_m.tolist(), y_m.tolist(), z_m.tolist(), stamps.tolist())):
+        for stamp in ((stamp_i, stamp_i + dwell_at[i]) if i in dwell_at else (stamp_i,)):
+            pose = PoseStamped()
+            pose.header.stamp, pose.header.frame_id = time_msg(stamp), frame_id
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x_i, y_i, z_i
+            pose.pose.orientation.w = 1.0
+            msg.poses.append(pose)
+            pose_point.append(i)
+    if v_max is None:
+        return msg, None
+    return msg, path_attributes_msg(PathAttributes(t_s, v_max_mps=v_max[np.asarray(pose_point)]), frame_id)
+
+
+def route_from_msg(msg: Any, limits: PathAttributes | None = None, frames: tuple[str, ...] | None = None,
+                   noise_m: float = _PLANNER_DEFAULTS.path_noise_m,
+                   min_segment_m: float = _PLANNER_DEFAULTS.min_segment_m) -> RouteSample:
+    """The mission route of a nav_msgs/Path (encoding: the module docstring), with the speed limits of
+    ``limits`` (``path_attributes_from_msg`` of its /planning/route_speed_limits; one per pose; the
+    lowest of the poses at one point). Curvature by the project's smoothing (``path_geometry`` with
+    ``noise_m``, ``min_segment_m``, loops detected). InputError, one line: an empty frame or one not in
+    ``frames`` (when given), a NaN or infinite coordinate, fewer than 2 distinct points, more than
+    MAX_PATH_POINTS poses, a stop whose second pose is stamped before its first, a grade of 45 degrees
+    or more, limits not one per pose."""
+    frame = str(msg.header.frame_id)
+    if not frame or (frames is not None and frame not in frames):
+        raise InputError(f"route frame {frame!r} is not one of {list(frames or ['a named frame'])}")
+    poses = list(msg.poses)
+    if len(poses) > MAX_PATH_POINTS:
+        raise InputError(f"route has {len(poses)} poses, more than {MAX_PATH_POINTS}")
+    xyz = np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in poses],
+                   dtype=np.float64).reshape(-1, 3)
+    x_all, y_all, z_all = (_floats(xyz[:, k], f"route.poses.{axis}") for k, axis in enumerate("xyz"))
+    stamps = np.array([stamp_to_s(p.header.stamp) for p in poses], dtype=np.float64)
+    t_s = stamp_to_s(msg.header.stamp)
+    same = (np.diff(x_all) == 0.0) & (np.diff(y_all) == 0.0)
+    first = np.concatenate(([True], ~same))  # each run of poses at one position: its first pose
+    if int(first.sum()) < 2:
+        raise InputError(f"route has {int(first.sum())} distinct point(s), needs at least 2")
+    step = np.diff(stamps)
+    scheduled = bool(np.all(step >= 0.0) and np.all(step[~same] > 0.0))
+    x_m, y_m, z_m = x_all[first], y_all[first], z_all[first]
+    run_start = np.flatnonzero(first)
+    run_end = np.append(run_start[1:], x_all.size) - 1
+    chord = np.hypot(np.diff(x_m), np.diff(y_m))
+    if scheduled:
+        s_m = np.concatenate(([0.0], np.cumsum(np.maximum(chord, STANDSTILL_CREEP_M))))
+    else:
+        s_m = np.concatenate(([0.0], np.cumsum(chord)))
+    slope = np.diff(z_m) / np.maximum(chord, STANDSTILL_CREEP_M)
+    grade = np.arctan(np.append(slope, slope[-1]))
+    geometry = path_geometry(x_m, y_m, noise_m=noise_m, min_segment_m=min_segment_m)
+    kept = np.searchsorted(geometry.input_index, np.arange(x_m.size), side="right") - 1
+    kappa = geometry.curvature_1pm[kept]
+    if geometry.closed and x_m.size - 1 not in geometry.input_index:  # the last point repeats the first
+        kappa[-1] = geometry.curvature_1pm[0]
+    route_id = f"{frame}@{int(msg.header.stamp.sec)}.{int(msg.header.stamp.nanosec):09d}"
+    v_max = None
+    if limits is not None:
+        if limits.v_max_mps is None or limits.v_max_mps.size != x_all.size:
+            raise InputError(f"route speed limits: need v_max_mps for each of the {x_all.size} poses, got "
+                             f"{None if limits.v_max_mps is None else limits.v_max_mps.size}")
+        v_max, route_id = np.minimum.reduceat(limits.v_max_mps, run_start), route_id + " with speed limits"
+    if scheduled:
+        route = Route(route_id, s_m, kappa, grade, v_max, schedule_t_s=stamps[first] - stamps[0], x_m=x_m, y_m=y_m)
+        return RouteSample(t_s, frame, route, float(stamps[0]))
+    dwell = stamps[run_end] - stamps[run_start]
+    stop = run_end > run_start
+    if np.any(dwell[stop] < 0.0):
+        raise InputError(f"route stop at pose {int(run_start[stop][np.argmax(dwell[stop] < 0.0)])}: its second "
+                         "pose is stamped before its first (negative dwell)")
+    route = Route(route_id, s_m, kappa, grade, v_max, s_m[stop], dwell[stop], x_m=x_m, y_m=y_m)
+    return RouteSample(t_s, frame, route, t_s)
+
+
+# ------------------------------------------------------------------ charge plan
+def charge_plan_msg(plan: ChargePlan, frame_id: str) -> ChargePlanMsg:
+    msg = ChargePlanMsg()
+    msg.header.stamp, msg.header.frame_id = time_msg(plan.t_s), frame_id
+    msg.route_id = plan.route_id
+    msg.valid_until = time_msg(plan.valid_until_s)
+    msg.vehicle_s_m = float(plan.vehicle_s_m)
+    msg.s_m, msg.soc = float_array(plan.s_m), float_array(plan.soc)
+    msg.cost_to_go_g = float_array(plan.cost_to_go_g.reshape(-1))
+    msg.planned_soc = float_array(plan.planned_soc)
+    return msg
+
+
+def charge_plan_from_msg(msg: Any) -> ChargePlan:
+    """The plan as the core's ChargePlan; InputError (one line) for sizes that do not agree, grids that
+    do not increase strictly, values that are not finite, more than MAX_PLAN_STAGES points."""
+    s_m, soc = _floats(msg.s_m, "charge_plan.s_m"), _floats(msg.soc, "charge_plan.soc")
+    k, m = s_m.size, soc.size
+    if k > MAX_PLAN_STAGES:
+        raise InputError(f"charge plan: {k} route points, more than {MAX_PLAN_STAGES}")
+    cost = _floats(msg.cost_to_go_g, "charge_plan.cost_to_go_g")
+    if cost.size != k * m:
+        raise InputError(f"charge plan: cost_to_go_g has {cost.size} values, needs {k} x {m} = {k * m}")
+    return ChargePlan(str(msg.route_id), stamp_to_s(msg.header.stamp), stamp_to_s(msg.valid_until),
+                      _finite(msg.vehicle_s_m, "charge_plan.vehicle_s_m"), s_m, soc, cost.reshape(k, m),
+                      _floats(msg.planned_soc, "charge_plan.planned_soc"))
 
 
 # ------------------------------------------------------------------ odometry

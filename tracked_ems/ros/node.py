@@ -28,6 +28,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
@@ -179,9 +180,13 @@ class GraphNode(Node):
         msgtype, qos = topics.GRAPH[topic]
         return self.create_publisher(topics.message_class(msgtype), topic, qos)
 
-    def subscribe(self, cls: Any, topic: str, handler: Callable[..., None], qos: QoSProfile) -> Any:
-        """A subscription whose callback never raises (see ``guarded``)."""
-        return self.create_subscription(cls, topic, self.guarded(handler, topic), qos)
+    def subscribe(self, cls: Any, topic: str, handler: Callable[..., None], qos: QoSProfile,
+                  on_liveliness: Callable[[Any], None] | None = None) -> Any:
+        """A subscription whose callback never raises (see ``guarded``); ``on_liveliness`` gets the
+        liveliness-changed events (a QoS with a lease: the publishers' alive count), guarded too."""
+        events = None if on_liveliness is None else SubscriptionEventCallbacks(
+            liveliness=self.guarded(on_liveliness, topic))
+        return self.create_subscription(cls, topic, self.guarded(handler, topic), qos, event_callbacks=events)
 
     # ---------------------------------------------------------------- timers and diagnostics
     def wall_timer(self, period_s: float, callback: Callable[[], None]) -> Timer:

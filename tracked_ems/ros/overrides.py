@@ -25,7 +25,7 @@ import yaml
 
 from tracked_ems.errors import InputError
 
-LAUNCHED_NODES = ("plant_sim", "speed_planner", "velocity_predictor", "ems")
+LAUNCHED_NODES = ("plant_sim", "speed_planner", "velocity_predictor", "energy_planner", "ems")
 
 
 def declared_parameters(node: str) -> dict[str, Any]:

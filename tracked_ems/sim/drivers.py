@@ -29,7 +29,7 @@ from tracked_ems.planning.curvature import path_geometry
 from tracked_ems.planning.local_planner import LocalPlanner, stops_from_dwell
 from tracked_ems.planning.params import PlannerParams, load_planner_params
 from tracked_ems.planning.resample import speed_at_times
-from tracked_ems.planning.route import Route
+from tracked_ems.planning.route import STANDSTILL_CREEP_M, Route
 from tracked_ems.planning.speed_planner import SpeedProfile
 from tracked_ems.sim.motion import (
     TERRAIN_SPACING_M,
@@ -45,7 +45,7 @@ from tracked_ems.sim.scenario import MAX_PATH_LENGTH_M, PathScenario, Scenario, 
 
 FloatArray = NDArray[np.float64]
 
-TRACE_STANDSTILL_CREEP_M = 1e-6  # arc length a trace route adds per standing step
+TRACE_STANDSTILL_CREEP_M = STANDSTILL_CREEP_M  # arc length a trace route adds per standing step
 
 
 @dataclass(frozen=True)
@@ -317,22 +317,27 @@ class PathDriver:
         )
 
     def route(self) -> Route:
-        """The mission route: the smoothed path's points over all laps with the map grade, the
-        scenario's speed limits and its stops with their dwell as written (the assumed dwell)."""
+        """The mission route: the smoothed path's points over all laps, with their positions as the
+        scenario gives them (what an autonomy stack holds; smoothing them again gives this curvature),
+        the map grade, the scenario's speed limits and its stops with their dwell as written (the
+        assumed dwell)."""
         g = self.geometry
         s, kappa = g.s_m, g.curvature_1pm
+        x, y = self.scenario.x_m[g.input_index], self.scenario.y_m[g.input_index]
         grade = self.scenario.grade_rad[g.input_index]
         v_max = None if self.scenario.v_max_mps is None else g.per_point(self.scenario.v_max_mps, "v_max_mps")
         if g.closed:  # the closing segment back to point 0
             s, kappa, grade = np.append(s, g.length_m), np.append(kappa, kappa[0]), np.append(grade, grade[0])
+            x, y = np.append(x, x[0]), np.append(y, y[0])
             v_max = None if v_max is None else np.append(v_max, v_max[0])
         offsets = g.length_m * np.arange(self.laps)
         s_route = (s[None, :] + offsets[:, None]).ravel()
         keep = np.concatenate(([True], np.diff(s_route) > 0.0))
         kappa, grade = np.tile(kappa, self.laps)[keep], np.tile(grade, self.laps)[keep]
+        x, y = np.tile(x, self.laps)[keep], np.tile(y, self.laps)[keep]
         v_cap = None if v_max is None else np.tile(v_max, self.laps)[keep]
         return Route(self.scenario.name, s_route[keep], kappa, grade, v_cap, self.stops_m[:-1].copy(),
-                     self.dwell_s[:-1].copy())
+                     self.dwell_s[:-1].copy(), x_m=x, y_m=y)
 
     def pose_at(self, s_m: float) -> tuple[float, float, float]:
         """Position (x, y) and heading on the smoothed path at route distance ``s_m`` (laps unwrapped)."""
@@ -498,7 +503,8 @@ class TraceDriver:
         return self.n_steps + 1
 
     def route(self) -> Route:
-        """The scheduled trace as a route: the intention's distance over time, the trace's grade. Where
+        """The scheduled trace as a route: the intention's distance over time, the trace's grade, the
+        points along x (where the vehicle reports its position on a trace). Where
         the trace stands still the arc length creeps by ``TRACE_STANDSTILL_CREEP_M`` per step (a route's
         arc length rises strictly; its times keep the dwell)."""
         v = self.intention_mps[:self.n_steps + 1]
@@ -506,7 +512,8 @@ class TraceDriver:
         ds = 0.5 * (v[1:] + v[:-1]) * self.dt_s
         s = np.concatenate([[0.0], np.cumsum(np.maximum(ds, TRACE_STANDSTILL_CREEP_M))])
         grade = np.append(self.grade_at_step_rad[:self.n_steps], self.grade_at_step_rad[max(self.n_steps - 1, 0)])
-        return Route(self.scenario.name, s, np.zeros(s.size), grade[:s.size], None, schedule_t_s=t)
+        return Route(self.scenario.name, s, np.zeros(s.size), grade[:s.size], None, schedule_t_s=t,
+                     x_m=s.copy(), y_m=np.zeros(s.size))  # along x, as the vehicle reports a trace
 
 
 def driver_for(scenario: Scenario, dt_s: float, horizon_steps: int, seed: int, laps: int,

@@ -1,7 +1,9 @@
 """ems: the genset setpoint every control period, from the DP-based MPC or its fallbacks.
 
 Subscribes /ems/velocity_forecast, /planning/speed_profile, /vehicle/odom, /vehicle/battery,
-/vehicle/genset_state; publishes /ems/genset_setpoint and /ems/decision. A period's decision is
+/vehicle/genset_state, /ems/charge_plan (the route plan's cost-to-go ends the MPC's horizon; used
+while its planner lives, ros.live_input, checked every period; else the terminal cost, said in the
+reason); publishes /ems/genset_setpoint and /ems/decision. A period's decision is
 made when its forecast has arrived with the vehicle state and the speed profile of the same
 instant (the plan beyond the predictor's steps; not waited for when no profiles come), or after
 ``node.input_wait_s`` of wall time with what there is. The step itself (supervisor, road
@@ -34,8 +36,10 @@ from tracked_ems.errors import InputError
 from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.ros import convert, topics
+from tracked_ems.ros.live_input import LiveInput
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import DataclassParameters, NodeTiming, load_ems_timing
+from tracked_ems_msgs.msg import ChargePlan as ChargePlanMsg
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
 WATCHDOG_PERIOD_S = 0.02
@@ -77,6 +81,10 @@ class EmsNode(GraphNode):
             (SpeedProfile, topics.TOPIC_PROFILE, "profile", convert.speed_profile_from_msg, lambda _p: None, q_cmd)):
             self.subscribe(cls, topic, self.keeper(topic, attr, from_msg, plausible), qos)
         self.subscribe(VelocityForecast, topics.TOPIC_FORECAST, self.on_forecast, q_cmd)
+        self.plans = LiveInput(self, topics.TOPIC_CHARGE_PLAN, convert.charge_plan_from_msg, "charge plan",
+                               "energy planner")
+        self.subscribe(ChargePlanMsg, topics.TOPIC_CHARGE_PLAN, self.plans.on_msg, topics.QOS_CHARGE_PLAN,
+                       on_liveliness=self.plans.on_liveliness)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "waiting for inputs")
 
@@ -166,6 +174,7 @@ class EmsNode(GraphNode):
     def controller_inputs(self, t_s: float) -> ctl.ControllerInputs:
         """The latest samples as the core controller's inputs."""
         o, b, g, f, pv = self.odom, self.battery, self.genset, self.forecast, self.profile
+        plan, plan_error = self.plans.current()
         return ctl.ControllerInputs(
             t_s,
             None if o is None else ctl.OdometryInput(o.t_s, o.speed_mps, o.yaw_rate_radps, o.reversing),
@@ -173,15 +182,16 @@ class EmsNode(GraphNode):
             None if g is None else ctl.GensetInput(g.t_s, g.engine_speed_rpm, g.genset_power_w),
             None if f is None else ctl.ForecastInput(f.t_s, f.v_mps, f.predictor),
             None if pv is None else ctl.ProfilePlan(pv.t_s, pv.profile, pv.road),
-            self.forecast_error,
-        )
+            self.forecast_error, charge_plan=plan, charge_plan_error=plan_error)
 
     def diagnostic_values(self) -> dict[str, object]:
+        plan, error = self.plans.current()
         ages = {f"{name}_stamp_s": "none" if s is None else s.t_s for name, s in
                 (("odom", self.odom), ("battery", self.battery), ("genset", self.genset), ("forecast", self.forecast))}
         return {**ages, "last_decision_stamp_s": self.last[0] if self.last else "none",
                 "last_solve_time_s": self.last[2].solve_time_s if self.last else "none",
-                "road_resistance_coefficient": self.controller.road.resistance_coefficient}
+                "road_resistance_coefficient": self.controller.road.resistance_coefficient,
+                "charge_plan": "none: " + error if plan is None else f"{plan.route_id} made at {plan.t_s:.1f} s"}
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,16 +1,18 @@
 """plant_sim: the series-hybrid vehicle on a scenario, in lockstep with the graph, on sim time.
 
+At the start it publishes the scenario's mission route on /planning/route with its speed limits on
+/planning/route_speed_limits (transient-local; the driver's ``route()``, ros.convert.route_msgs).
 Per control step k (stamp t_k) it publishes /clock, /vehicle/odom, /vehicle/battery,
 /vehicle/genset_state and, when it changes, /planning/local_path with its speed limits and grade
-(sim.drivers.PathDriver.local_path); a speed-trace scenario publishes its own plan as the speed
-profile. It then waits for /ems/genset_setpoint and /planning/speed_profile stamped t_k, steps the
-driver and the plant (sim.lockstep.LockstepVehicle) and publishes step k+1 no earlier than
-``dt_s / rate`` of wall time later. Missing answers (the last setpoint is held, the driver's own
-plan used) and re-sends while waiting: sim.lockstep.StepWait. At the end (or ``duration_s``) it
-writes summary.json / trace.csv to ``output_dir`` and exits 0. While it runs, trace.csv grows by
-one flushed row per step and summary.json (``"complete": false``) is replaced atomically every
-SUMMARY_EVERY_STEPS steps and when the node is stopped (SIGINT/SIGTERM, an error): a run that is
-stopped or killed keeps a valid prefix of its results.
+(sim.drivers.PathDriver.local_path); a trace scenario publishes its own plan as the speed profile.
+It then waits for /ems/genset_setpoint and /planning/speed_profile stamped t_k, steps the driver and
+the plant (sim.lockstep.LockstepVehicle) and publishes step k+1 no earlier than ``dt_s / rate`` of
+wall time later. Missing answers (the last setpoint is held, the driver's own plan used) and re-
+sends while waiting: sim.lockstep.StepWait. At the end (or ``duration_s``) it writes summary.json /
+trace.csv to ``output_dir`` and exits 0. While it runs, trace.csv grows by one flushed row per step
+and summary.json (``"complete": false``) is replaced atomically every SUMMARY_EVERY_STEPS steps and
+when the node is stopped (SIGINT/SIGTERM, an error): a run that is stopped or killed keeps a valid
+prefix of its results.
 """
 
 from __future__ import annotations
@@ -67,6 +69,8 @@ class PlantSimNode(GraphNode):
         self.battery_pub = self.publisher(topics.TOPIC_BATTERY)
         self.genset_pub = self.publisher(topics.TOPIC_GENSET_STATE)
         self.path_pub = self.publisher(topics.TOPIC_PATH)
+        self.route_pub = self.publisher(topics.TOPIC_ROUTE)
+        self.route_limits_pub = self.publisher(topics.TOPIC_ROUTE_SPEED_LIMITS)
         self.limits_pub = self.publisher(topics.TOPIC_SPEED_LIMITS)
         self.profile_pub = None if self.vehicle.on_path else self.publisher(topics.TOPIC_PROFILE)
         self.subscribe(SetpointMsg, topics.TOPIC_SETPOINT, self.on_setpoint, topics.QOS_COMMAND)
@@ -115,13 +119,18 @@ class PlantSimNode(GraphNode):
                           "every publisher: starting")
             self.destroy_subscription(self.readiness_sub)
         self.started = True
+        route, limits = convert.route_msgs(self.vehicle.driver.route(), self.vehicle.t_s, self.params.frame_id)
+        if limits is not None:
+            self.publish(self.route_limits_pub, limits)
+        self.publish(self.route_pub, route)
         self.send_inputs(first=True)
 
     def unmatched(self) -> list[str]:
         """What the recorders still lack before step 0 (tracked_ems.ros.readiness); the graph's answers
         (setpoint, decision, forecast, the profile on a path) need their publishers up."""
         own = {pub.topic_name: pub for pub in (self.clock_pub, self.odom_pub, self.battery_pub, self.genset_pub,
-                                               self.path_pub, self.limits_pub, self._diag_pub, self.profile_pub)
+                                               self.path_pub, self.limits_pub, self._diag_pub, self.profile_pub,
+                                               self.route_pub, self.route_limits_pub)
                if pub is not None}
         answers = {topics.TOPIC_SETPOINT, topics.TOPIC_DECISION, topics.TOPIC_FORECAST}
         if self.vehicle.follows_planner:
