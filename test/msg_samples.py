@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-MSG_NAMES = ("SpeedProfile", "VelocityForecast", "GensetSetpoint", "GensetState", "EmsDecision")
+MSG_NAMES = ("SpeedProfile", "VelocityForecast", "GensetSetpoint", "GensetState", "EmsDecision", "ChargePlan")
 PACKAGE = "tracked_ems_msgs"
 
 _INT_RANGES = {

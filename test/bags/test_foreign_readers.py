@@ -30,6 +30,7 @@ OUR_TOPICS = {
     "GensetSetpoint": "/ems/genset_setpoint",
     "GensetState": "/vehicle/genset_state",
     "EmsDecision": "/ems/decision",
+    "ChargePlan": "/ems/charge_plan",
 }
 
 

@@ -47,7 +47,7 @@ def assert_recorded_from_the_start(bag: Path, steps: int) -> None:
     firsts = {topic: values[0] for topic, values in stamps.items()}
     for topic in ("/clock", "/vehicle/odom", "/vehicle/battery", "/vehicle/genset_state", "/planning/local_path",
                   "/planning/local_path_speed_limits", "/planning/speed_profile", "/ems/velocity_forecast",
-                  "/ems/genset_setpoint", "/ems/decision"):
+                  "/ems/genset_setpoint", "/ems/decision", "/planning/route", "/planning/route_speed_limits"):
         assert firsts.get(topic) == 0.0, f"{topic} does not start at t = 0: first stamps {firsts}"
     odom = set(stamps["/vehicle/odom"])
     assert {float(k) for k in range(steps)} <= odom, f"odometry steps missing: {sorted(odom)}"
@@ -63,6 +63,41 @@ def test_recorded_bag_starts_at_t0(tmp_path: Path) -> None:
     assert proc.wait(timeout_s=180) == 0, proc.tail()
     assert "bag_recorder subscribed to every graph topic" in (out / "logs" / "plant_sim.log").read_text()
     assert_recorded_from_the_start(tmp_path / "bag", steps)
+    assert_charge_plans_decode_without_our_code(tmp_path / "bag")
+
+
+def assert_charge_plans_decode_without_our_code(bag: Path) -> None:
+    """The recorded charge plans (and the route) decode from the schemas embedded in the MCAP: with
+    mcap + mcap-ros2-support in a process where neither our code nor rosbags can be imported, and with
+    rosbags' reader on a typestore of the standard types only (ours registered from the bag)."""
+    import subprocess
+    import sys
+
+    import numpy as np
+    from helpers import REPO_ROOT, process_env
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from tracked_ems.bags.reader import BagReader
+    from tracked_ems.ros.convert import charge_plan_from_msg
+
+    ours = [msg for topic, _t, msg in BagReader(bag).messages() if topic == "/ems/charge_plan"]
+    assert ours, "no charge plan recorded"
+    plan = charge_plan_from_msg(ours[0])
+    (mcap,) = BagReader(bag).mcap_paths
+    result = subprocess.run([sys.executable, str(REPO_ROOT / "test" / "bags" / "foreign_reader.py"), str(mcap)],
+                            capture_output=True, text=True, env=process_env(), timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    foreign = [m for m in json.loads(result.stdout)["messages"] if m["topic"] == "/ems/charge_plan"]
+    assert [m["schema"] for m in foreign] == ["tracked_ems_msgs/msg/ChargePlan"] * len(ours)
+    fields = foreign[0]["fields"]
+    assert fields["route_id"] == plan.route_id and fields["vehicle_s_m"] == plan.vehicle_s_m
+    np.testing.assert_array_equal(np.reshape(fields["cost_to_go_g"], plan.cost_to_go_g.shape), plan.cost_to_go_g)
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        connections = [c for c in reader.connections if c.topic in ("/ems/charge_plan", "/planning/route")]
+        decoded = {c.topic: reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages(connections)}
+    assert list(decoded["/ems/charge_plan"].s_m) == list(plan.s_m)
+    assert len(decoded["/planning/route"].poses) > 1000  # stop_and_go's 1120 points and a pose per stop
 
 
 @pytest.mark.slow
