@@ -119,6 +119,8 @@ def test_msgdef_decodable_by_foreign_reader(name: str) -> None:
             )
         elif isinstance(value, list):
             assert list(got) == value, field
+        elif isinstance(value, dict):  # a nested message of plain fields (ChargePlan.valid_until)
+            assert {key: getattr(got, key) for key in value} == value, field
         else:
             assert got == value, field
 
