@@ -35,7 +35,7 @@ from tracked_ems.cli.record_graph import process_cpu_s
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH = ROOT / "scripts" / "launch_graph.sh"
 SCENARIO = "stop_and_go"
-NODES = ("speed_planner", "velocity_predictor", "ems", "plant_sim")
+NODES = ("speed_planner", "velocity_predictor", "energy_planner", "ems", "plant_sim")
 SAMPLE_PERIOD_S = 0.5
 SPEED_UP_TRIES = 6
 SPEED_UP_STEP = 1.5  # rates tried go up or down by this factor

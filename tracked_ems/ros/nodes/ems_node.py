@@ -5,7 +5,9 @@ Subscribes /ems/velocity_forecast, /planning/speed_profile, /vehicle/odom, /vehi
 while its planner lives, ros.live_input, checked every period; else the terminal cost, said in the
 reason); publishes /ems/genset_setpoint and /ems/decision. A period's decision is
 made when its forecast has arrived with the vehicle state and the speed profile of the same
-instant (the plan beyond the predictor's steps; not waited for when no profiles come), or after
+instant (the plan beyond the predictor's steps; not waited for when no profiles come) and, while a
+route is published, the charge plan when one is due (the first; every replan_period_s of
+config/energy_planner.yaml; each once: a planner that does not deliver costs one wait), or after
 ``node.input_wait_s`` of wall time with what there is. The step itself (supervisor, road
 estimate, horizon, MPC or rule) is the offline loop's: tracked_ems.ems.controller; this node
 keeps the latest samples, decides when to step, and publishes. Parameters: mpc.*, rule.*,
@@ -26,6 +28,7 @@ from sensor_msgs.msg import BatteryState
 
 from tracked_ems.config import load_params
 from tracked_ems.ems import controller as ctl
+from tracked_ems.ems.charge_plan import load_charge_plan_params
 from tracked_ems.ems.dp import DpGrid, load_dp_grid
 from tracked_ems.ems.mpc import Mpc, MpcParams, load_mpc_params
 from tracked_ems.ems.plausibility import PlausibilityLimits, SocTracker, check_genset, check_odometry
@@ -82,7 +85,8 @@ class EmsNode(GraphNode):
             self.subscribe(cls, topic, self.keeper(topic, attr, from_msg, plausible), qos)
         self.subscribe(VelocityForecast, topics.TOPIC_FORECAST, self.on_forecast, q_cmd)
         self.plans = LiveInput(self, topics.TOPIC_CHARGE_PLAN, convert.charge_plan_from_msg, "charge plan",
-                               "energy planner")
+                               "energy planner", lambda plan: plan.t_s, self.try_decide)
+        self.replan_s = load_charge_plan_params().replan_period_s  # when the energy planner's next plan is due
         self.subscribe(ChargePlanMsg, topics.TOPIC_CHARGE_PLAN, self.plans.on_msg, topics.QOS_CHARGE_PLAN,
                        on_liveliness=self.plans.on_liveliness)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
@@ -138,7 +142,9 @@ class EmsNode(GraphNode):
         # the plan beyond the forecast comes from the profile of the same instant, if profiles come at all
         pv, stream_timeout_s = self.profile, self.dt * self.sup_params.forecast_timeout_periods
         profile_in = pv is None or pv.t_s >= f.t_s - TOL or f.t_s - pv.t_s > stream_timeout_s + TOL
-        if states_in and profile_in:
+        # a charge plan due now (a route is published: a planner is meant to run) is waited for, as the profile
+        plan_in = not (self.count_publishers(topics.TOPIC_ROUTE) and self.plans.expected(f.t_s, self.replan_s))
+        if states_in and profile_in and plan_in:
             self.decide(f.t_s)
 
     def watchdog(self) -> None:
@@ -158,6 +164,7 @@ class EmsNode(GraphNode):
 
     def decide(self, t_s: float) -> None:
         f = self.forecast
+        self.plans.give_up(t_s, self.replan_s)
         out = self.controller.step(self.controller_inputs(t_s))
         decision = out.decision
         soc = self.battery.soc if self.battery is not None else math.nan
