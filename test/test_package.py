@@ -81,7 +81,7 @@ def test_cmakelists_lists_every_msg_file() -> None:
 def test_msg_field_names_carry_units() -> None:
     """Float fields end in a unit suffix (REP-103 SI) or are a known dimensionless name."""
     units = ("_s", "_m", "_mps", "_mps2", "_1pm", "_rad", "_rpm", "_nm", "_w", "_gps", "_g")
-    dimensionless = {"soc_now", "soc_plan", "cost_total", "cost_soc"}
+    dimensionless = {"soc_now", "soc_plan", "cost_total", "cost_soc", "soc", "planned_soc"}  # SOC: a fraction
     field = re.compile(r"^(float32|float64)(\[\])?\s+(\w+)\s*$", re.MULTILINE)
     for path in sorted((REPO / "msg_defs" / "msg").glob("*.msg")):
         for _type, _arr, name in field.findall(path.read_text()):
