@@ -70,6 +70,7 @@ def test_energy_planner_killed_then_restarted(start_proc) -> None:  # type: igno
                       "a terminal-cost decision after the kill")
         after = since(killed)
         periods = next(i for i, m in enumerate(after, 1) if "energy planner gone" in m.mode_reason)
+        latency_s = next(t for t, m in got if t >= killed and "energy planner gone" in m.mode_reason) - killed
         assert periods <= 2, f"terminal cost only at the {periods}th decision after the kill"
         assert after[periods - 1].mode == MODE_MPC
         assert "terminal cost: energy planner gone" in after[periods - 1].mode_reason
@@ -83,8 +84,8 @@ def test_energy_planner_killed_then_restarted(start_proc) -> None:  # type: igno
         back = next(i for i, m in enumerate(since(restarted), 1) if route_cost(m))
         stamps = [m.header.stamp.sec for _, m in got]
         assert stamps == sorted(stamps) and len(set(stamps)) == stamps[-1] - stamps[0] + 1, "a period without decision"
-        print(f"terminal cost at decision {periods} after the kill; route cost back at decision {back} "
-              "after the restart")
+        print(f"terminal cost at decision {periods} after the kill ({latency_s:.2f} s); route cost back at "
+              f"decision {back} after the restart")
         for proc in start_proc.procs:
             if proc is not planner:
                 assert proc.alive(), f"{proc.args[0]} died:\n{proc.tail()}"

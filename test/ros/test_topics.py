@@ -30,7 +30,7 @@ def test_input_topic_sets() -> None:
 
 
 def test_the_charge_plan_carries_a_liveliness_lease() -> None:
-    """A killed energy planner stays discovered for ~20 s; its lease tells the EMS within 0.5 s."""
+    """A killed energy planner stays discovered for ~20 s; its lease tells the EMS within 1 s."""
     from rclpy.qos import LivelinessPolicy
 
     qos = topics.qos_of(topics.TOPIC_CHARGE_PLAN)

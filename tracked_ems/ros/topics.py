@@ -28,7 +28,7 @@ from typing import Any
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
-CHARGE_PLAN_LEASE_S = 0.5  # wall time: the energy planner's liveliness lease on /ems/charge_plan
+CHARGE_PLAN_LEASE_S = 1.0  # wall time: the energy planner's liveliness lease on /ems/charge_plan
 
 
 def qos_profile(depth: int, *, transient_local: bool = False, reliable: bool = True,

@@ -5,9 +5,11 @@ EMS (the traction motors' limit equals the battery's discharge limit, so any EMS
 the demand), so it is computed once per scenario and every strategy is scored on it.
 Per step, the same core step the ems node makes (tracked_ems.ems.controller: road estimate,
 horizon, demand forecast (eq. 13), strategy), then the plant. With a charge planner and a drive
-that has a route, the energy planner's step comes first (``ChargePlanner.update``: a new plan when
+that has a route, the energy planner steps beside it (``ChargePlanner.update``: a new plan when
 one is due, from the vehicle's position, speed, SOC and the controller's ground-resistance
-estimate), as the energy_planner node does beside the ems node.
+estimate), as the energy_planner node does beside the ems node; a plan made at step k is the
+controller's from step k + 1 (a plan takes 0.15-0.4 s to make: on the vehicle it is there for the
+next period, never for the setpoint of the instant it was made at).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from tracked_ems.ems.charge_plan import ChargePlanner, RouteState
+from tracked_ems.ems.charge_plan import ChargePlan, ChargePlanner, RouteState
 from tracked_ems.ems.controller import (
     BatteryInput,
     ControllerInputs,
@@ -178,13 +180,15 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
     last: StepRecord | None = None
     route = drive.route if charge_planner is not None else None
     plans = 0
+    plan: ChargePlan | None = None  # the energy planner's latest, made at an earlier step
     for k in range(drive.n_steps):
         inputs = demand.inputs(k, measured_inputs(state, last), state.distance_m)
         if charge_planner is not None and route is not None:
+            inputs = replace(inputs, charge_plan=plan)
             where = RouteState(state.t_s, state.distance_m, state.v_mps, state.soc, controller.ground_resistance,
                                t_route_s=state.t_s - float(drive.t_s[0]))
             plans += bool(charge_planner.due(where, route.route_id))
-            inputs = replace(inputs, charge_plan=charge_planner.update(route, where))
+            plan = charge_planner.update(route, where)
         tick = time.perf_counter()
         decision = controller.step(inputs).decision
         solve.append(time.perf_counter() - tick)

@@ -6,8 +6,8 @@ while its planner lives, ros.live_input, checked every period; else the terminal
 reason); publishes /ems/genset_setpoint and /ems/decision. A period's decision is
 made when its forecast has arrived with the vehicle state and the speed profile of the same
 instant (the plan beyond the predictor's steps; not waited for when no profiles come) and, while a
-route is published, the charge plan when one is due (the first; every replan_period_s of
-config/energy_planner.yaml; each once: a planner that does not deliver costs one wait), or after
+route is published, a charge plan made a period ago when one is due (ros.live_input; replan_period_s
+of config/energy_planner.yaml), or after
 ``node.input_wait_s`` of wall time with what there is. The step itself (supervisor, road
 estimate, horizon, MPC or rule) is the offline loop's: tracked_ems.ems.controller; this node
 keeps the latest samples, decides when to step, and publishes. Parameters: mpc.*, rule.*,
@@ -143,7 +143,8 @@ class EmsNode(GraphNode):
         pv, stream_timeout_s = self.profile, self.dt * self.sup_params.forecast_timeout_periods
         profile_in = pv is None or pv.t_s >= f.t_s - TOL or f.t_s - pv.t_s > stream_timeout_s + TOL
         # a charge plan due now (a route is published: a planner is meant to run) is waited for, as the profile
-        plan_in = not (self.count_publishers(topics.TOPIC_ROUTE) and self.plans.expected(f.t_s, self.replan_s))
+        plan_in = not (self.count_publishers(topics.TOPIC_ROUTE) and self.plans.expected(
+            f.t_s, self.replan_s, self.dt, self.last is not None))
         if states_in and profile_in and plan_in:
             self.decide(f.t_s)
 
@@ -164,7 +165,7 @@ class EmsNode(GraphNode):
 
     def decide(self, t_s: float) -> None:
         f = self.forecast
-        self.plans.give_up(t_s, self.replan_s)
+        self.plans.give_up(t_s, self.replan_s, self.dt, self.last is not None)
         out = self.controller.step(self.controller_inputs(t_s))
         decision = out.decision
         soc = self.battery.soc if self.battery is not None else math.nan
@@ -181,7 +182,7 @@ class EmsNode(GraphNode):
     def controller_inputs(self, t_s: float) -> ctl.ControllerInputs:
         """The latest samples as the core controller's inputs."""
         o, b, g, f, pv = self.odom, self.battery, self.genset, self.forecast, self.profile
-        plan, plan_error = self.plans.current()
+        plan, plan_error = self.plans.current(t_s)
         return ctl.ControllerInputs(
             t_s,
             None if o is None else ctl.OdometryInput(o.t_s, o.speed_mps, o.yaw_rate_radps, o.reversing),
@@ -192,7 +193,7 @@ class EmsNode(GraphNode):
             self.forecast_error, charge_plan=plan, charge_plan_error=plan_error)
 
     def diagnostic_values(self) -> dict[str, object]:
-        plan, error = self.plans.current()
+        plan, error = self.plans.current(self.last[0] + self.dt if self.last else math.inf)
         ages = {f"{name}_stamp_s": "none" if s is None else s.t_s for name, s in
                 (("odom", self.odom), ("battery", self.battery), ("genset", self.genset), ("forecast", self.forecast))}
         return {**ages, "last_decision_stamp_s": self.last[0] if self.last else "none",
