@@ -58,7 +58,7 @@ class HeadlessGraph:
             outputs.setdefault(publisher.topic_name, []).append(msg)
 
         try:
-            self.nodes = [type(f"Headless{cls.__name__}", (cls,), {"publish": capture})() for cls in
+            self.nodes = [type(f"Headless{cls.__name__}", (cls,), {"publish": capture, "headless": True})() for cls in
                           (SpeedPlannerNode, VelocityPredictorNode, EmsNode)]  # fmt: skip
         except ParameterException as exc:  # a --set value out of range or of the wrong type
             try_shutdown()

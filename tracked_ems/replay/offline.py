@@ -10,7 +10,9 @@ counterpart.
 
 Inputs are the vehicle's topics (``REQUIRED_INPUT_TOPICS``, the speed limits when
 present), and for a speed-trace recording (no local path) the recorded speed profile,
-which then comes from the vehicle side too.
+which then comes from the vehicle side too. A recording with the energy planner's charge plans
+(/ems/charge_plan) feeds them to the EMS as recorded (the planner itself is not replayed); one
+without replays the EMS on its terminal cost, as it ran then.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from tracked_ems.ros.topics import (
     GRAPH_TOPICS,
     INPUT_TOPICS,
     REQUIRED_INPUT_TOPICS,
+    TOPIC_CHARGE_PLAN,
     TOPIC_DECISION,
     TOPIC_PATH,
     TOPIC_PROFILE,
@@ -108,6 +111,8 @@ def replay_inputs(reader: BagReader) -> tuple[str, ...]:
     chosen = [t for t in INPUT_TOPICS if t in topics]
     if TOPIC_PATH not in topics and TOPIC_PROFILE in topics:
         chosen.append(TOPIC_PROFILE)  # a speed-trace recording: the vehicle side sent the plan
+    if TOPIC_CHARGE_PLAN in topics:
+        chosen.append(TOPIC_CHARGE_PLAN)  # the energy planner is not replayed: its recorded plans are inputs
     return tuple(chosen)
 
 
@@ -128,6 +133,10 @@ def _check_inputs(reader: BagReader, compare: bool) -> tuple[str, ...]:
     return inputs
 
 
+def stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
 def replay_bag(
     path: str | Path,
     *,
@@ -141,9 +150,17 @@ def replay_bag(
     inputs = _check_inputs(reader, compare)
     classes = {t: message_class(GRAPH_TOPICS[t]) for t in inputs}
     counts = dict.fromkeys(inputs, 0)
+    # a charge plan made at t is in by the next period on the vehicle (the EMS waits for it when sim
+    # time outran the planner, so its log time may be a period later): fed at its own stamp
+    recorded_plans = reader.raw_messages([TOPIC_CHARGE_PLAN]) if TOPIC_CHARGE_PLAN in inputs else iter(())
+    plans = sorted(((stamp_ns(m), m) for m in (decode(raw, classes[raw.topic], reader.path) for raw in recorded_plans)),
+                   key=lambda item: item[0])
     with HeadlessGraph(ros_args) as graph:
         loop_started = time.perf_counter()
-        for raw in reader.raw_messages(inputs):
+        for raw in reader.raw_messages([t for t in inputs if t != TOPIC_CHARGE_PLAN]):
+            while plans and plans[0][0] < raw.time_ns:
+                graph.feed(TOPIC_CHARGE_PLAN, plans.pop(0)[1])
+                counts[TOPIC_CHARGE_PLAN] += 1
             graph.feed(raw.topic, decode(raw, classes[raw.topic], reader.path), raw.time_ns)
             counts[raw.topic] += 1
         loop_wall = time.perf_counter() - loop_started

@@ -34,10 +34,12 @@ class LiveInput(Generic[T]):
     """Keeps the latest converted message of ``topic`` and whether its publisher is alive."""
 
     def __init__(self, node: Node, topic: str, from_msg: Callable[[Any], T], what: str, publisher: str,
-                 stamp_of: Callable[[T], float], on_new: Callable[[], None] = lambda: None) -> None:
+                 stamp_of: Callable[[T], float], on_new: Callable[[], None] = lambda: None,
+                 assume_live: bool = False) -> None:
         self.node, self.topic, self.from_msg, self.stamp_of, self.on_new = node, topic, from_msg, stamp_of, on_new
         self.what, self.publisher = what, publisher
         self._given_up: set[float | None] = set()  # expectations waited for in vain (None: the first value)
+        self.assume_live = assume_live  # a replay feeding recorded values: their publisher lived then
         self.value: T | None = None
         self.previous: T | None = None  # the value before it (used while ``value`` is of the current instant)
         self.error = ""  # why there is no value (the last message was malformed)
@@ -56,10 +58,11 @@ class LiveInput(Generic[T]):
     def on_liveliness(self, event: Any) -> None:
         alive, self.alive = self.alive, int(event.alive_count)
         if bool(alive) != bool(self.alive):
-            self.node.get_logger().info(f"{self.topic}: {self.alive} live publisher(s) (was {alive})")
+            self.node.get_logger().info(  # type: ignore[no-untyped-call]
+                f"{self.topic}: {self.alive} live publisher(s) (was {alive})")
 
     def live(self) -> bool:
-        return bool(self.alive and self.node.count_publishers(self.topic))
+        return self.assume_live or bool(self.alive and self.node.count_publishers(self.topic))
 
     def expected(self, t_s: float, period_s: float, dt_s: float, started: bool) -> bool:
         """Whether to wait at ``t_s`` for a value made one period ``dt_s`` ago (see the module

@@ -56,6 +56,7 @@ class GraphNode(Node):
     """A node of the graph: parameters from dataclasses, throttled warnings, diagnostics, guarded output."""
 
     starting_name = ""  # the node being built (a start-up error names it)
+    headless = False  # fed in this process from a bag (replay.headless): no other node's publishers to see
 
     def __init__(self, name: str, diagnostics_period_s: float = 1.0) -> None:
         GraphNode.starting_name = name

@@ -85,7 +85,7 @@ class EmsNode(GraphNode):
             self.subscribe(cls, topic, self.keeper(topic, attr, from_msg, plausible), qos)
         self.subscribe(VelocityForecast, topics.TOPIC_FORECAST, self.on_forecast, q_cmd)
         self.plans = LiveInput(self, topics.TOPIC_CHARGE_PLAN, convert.charge_plan_from_msg, "charge plan",
-                               "energy planner", lambda plan: plan.t_s, self.try_decide)
+                               "energy planner", lambda plan: plan.t_s, self.try_decide, assume_live=self.headless)
         self.replan_s = load_charge_plan_params().replan_period_s  # when the energy planner's next plan is due
         self.subscribe(ChargePlanMsg, topics.TOPIC_CHARGE_PLAN, self.plans.on_msg, topics.QOS_CHARGE_PLAN,
                        on_liveliness=self.plans.on_liveliness)
