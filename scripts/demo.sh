@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The main job: the four nodes (plant_sim, speed_planner, velocity_predictor with the shipped
-# CNN-LSTM, ems) on the bundled default scenario at a sim-time speed-up, recorded into an MCAP
+# The main job: the node graph (plant_sim, speed_planner, velocity_predictor with the shipped
+# CNN-LSTM, energy_planner, ems) on the bundled default scenario at a sim-time speed-up, recorded into an MCAP
 # bag; then the same scenario through the offline closed loop, a summary table of both (fuel,
 # equivalent fuel, SOC range, mode counts, latency) and figures.
 #
