@@ -182,6 +182,12 @@ def test_malformed_routes_and_plans_and_route_changes(start_proc) -> None:  # ty
 
         peer.publish(topics.TOPIC_ROUTE, peer.route(200.0))
         peer.wait(lambda: decisions and "terminal cost" not in last_reason(), 15, "the route cost")
+        bad = peer.route(200.0)  # a malformed route after a good one: its plan is withdrawn
+        bad.poses[5].pose.position.x = math.nan
+        peer.publish(topics.TOPIC_ROUTE, bad)
+        peer.wait(lambda: "terminal cost: charge plan stale" in last_reason(), 10, "the plan withdrawn")
+        peer.publish(topics.TOPIC_ROUTE, peer.route(200.0))
+        peer.wait(lambda: "terminal cost" not in last_reason(), 15, "the route cost again")
         first_id = plans[-1][1].route_id
 
         t0 = time.monotonic()  # a malformed plan: the EMS drops the plan

@@ -8,7 +8,7 @@ in: the vehicle placed on the route and the ground-resistance estimate updated
 (tracked_ems.ems.route_tracker), the planner's current plan (``ChargePlanner.update``: a new one when
 due: the first, periodic, route changed, the vehicle away from the plan); a plan is published only
 when a new one was made. No route, a malformed one or one in another frame than the odometry: a
-throttled warning, no plan (the EMS keeps its terminal cost), the node goes on.
+throttled warning, no plan (the last one withdrawn: the EMS uses its terminal cost), the node goes on.
 Parameters: charge_plan.*, node.* of config/energy_planner.yaml, 1:1 to the core dataclasses.
 """
 
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -56,6 +57,7 @@ class EnergyPlannerNode(GraphNode):
         self.genset: convert.GensetSample | None = None
         self.last_t: float | None = None  # the last instant planned for
         self.plan: ChargePlan | None = None
+        self.plan_frame = ""
         self.solve_s = 0.0
         self.pub = self.publisher(topics.TOPIC_CHARGE_PLAN)
         self.subscribe(PointCloud2, topics.TOPIC_ROUTE_SPEED_LIMITS, self.on_route_limits, topics.QOS_LATCHED)
@@ -95,6 +97,7 @@ class EnergyPlannerNode(GraphNode):
         except InputError:
             self.route = None  # the autonomy stack's latest route is unusable: no plans until a good one
             self.set_status(DiagnosticStatus.WARN, "malformed route: no plan")
+            self.withdraw_plan()
             raise
         self.count("routes")
 
@@ -113,6 +116,14 @@ class EnergyPlannerNode(GraphNode):
             self.try_plan()
         return keep
 
+    def withdraw_plan(self) -> None:
+        """The plan of an earlier route, republished valid until its own stamp: the EMS, which uses a plan
+        from the period after its stamp, drops it (terminal cost, "charge plan stale")."""
+        if self.plan is not None and self.plan.valid_until_s > self.plan.t_s:
+            self.plan = replace(self.plan, valid_until_s=self.plan.t_s)
+            self.publish(self.pub, convert.charge_plan_msg(self.plan, self.plan_frame))
+            self.count("plans_withdrawn")
+
     # ---------------------------------------------------------------- planning
     def try_plan(self) -> None:
         """Once per period, when odometry, battery and genset state of one instant are in."""
@@ -128,6 +139,7 @@ class EnergyPlannerNode(GraphNode):
         if route.frame_id != self.odom_frame:
             self.warn("frames", f"route frame {route.frame_id!r} != odometry frame {self.odom_frame!r}: no charge plan")
             self.set_status(DiagnosticStatus.WARN, "route in another frame than the odometry: no plan")
+            self.withdraw_plan()
             return
         p_bus = None if b.p_batt_w is None else b.p_batt_w + g.genset_power_w
         state = self.tracker.observe(route.route, o.t_s, o.x_m, o.y_m, o.speed_mps, o.yaw_rate_radps, b.soc, p_bus,
@@ -135,7 +147,7 @@ class EnergyPlannerNode(GraphNode):
         started, why = time.perf_counter(), self.planner.due(state, route.route.route_id)
         plan = self.planner.update(route.route, state)
         if plan is not self.plan:
-            self.plan, self.solve_s = plan, time.perf_counter() - started
+            self.plan, self.plan_frame, self.solve_s = plan, route.frame_id, time.perf_counter() - started
             self.publish(self.pub, convert.charge_plan_msg(plan, route.frame_id))
             self.count("plans")
             self.log.info(f"t = {plan.t_s:.1f} s, s = {plan.vehicle_s_m:.1f} m: new plan ({why}, {self.solve_s:.3f} s)")
