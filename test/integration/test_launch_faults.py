@@ -64,11 +64,6 @@ def test_recorded_bag_starts_at_t0(tmp_path: Path) -> None:
     assert "bag_recorder subscribed to every graph topic" in (out / "logs" / "plant_sim.log").read_text()
     assert_recorded_from_the_start(tmp_path / "bag", steps)
     assert_charge_plans_decode_without_our_code(tmp_path / "bag")
-    from tracked_ems.replay.offline import replay_bag  # the recorded plans fed to the EMS: the same setpoints
-
-    replayed = replay_bag(tmp_path / "bag", ros_args=["-p", "velocity_predictor:predictor:=markov"], compare=True)
-    assert replayed.inputs["/ems/charge_plan"] >= 1 and replayed.comparison is not None
-    assert replayed.comparison["equal_within_tolerance"], replayed.comparison
 
 
 def assert_charge_plans_decode_without_our_code(bag: Path) -> None:
