@@ -9,6 +9,7 @@ import re
 import signal
 from pathlib import Path
 
+import numpy as np
 import pytest
 from graph_helpers import LAUNCH, NODES, assert_matches_offline, offline_reference, read_trace
 from helpers import start_process, wait_for
@@ -33,7 +34,9 @@ def test_graph_equals_the_offline_loop_and_two_graphs_do_not_cross_talk(tmp_path
     - seed 0, the default predictor (CNN-LSTM, shipped weights), 120 steps as fast as the lockstep
       allows: a setpoint every control period, fuel and SOC equal to `run_mpc` within 0.5 %;
     - seed 1, the Markov predictor, 40 steps: its own seed's offline run, which drives differently.
-    (One run for both checks: the two graphs, four processes each, used to run one test each.)"""
+    Both with the route cost: energy_planner plans on plant_sim's route, and the offline run
+    plans at the same instants. (One run for both checks: the two graphs, five processes each,
+    used to run one test each.)"""
     env = {"ROS_DOMAIN_ID": ""}  # not given: each launch reserves a free one
     runs = {0: ("cnn_lstm", 120), 1: ("markov", 40)}  # seed: (predictor, steps)
     procs = {seed: launch(tmp_path / f"seed{seed}", "--scenario", SCENARIO, "--duration", str(steps), "--rate", "0",
@@ -59,8 +62,12 @@ def test_graph_equals_the_offline_loop_and_two_graphs_do_not_cross_talk(tmp_path
         offline = offline_reference(SCENARIO, predictor, steps, seed=seed)
         diff = assert_matches_offline(traces[seed], offline)
         assert list(traces[seed]["mode"]) == [m.name.lower() for m in offline.modes]
+        assert offline.extra["cost"] == "route" and int(offline.extra["charge_plans"]) >= 2
         print(f"graph (seed {seed}, {predictor}) vs offline over {steps} steps: fuel {diff['fuel_rel']:.2e}, "
               f"SOC {diff['soc_rel']:.2e} (relative)")
+    terminal = offline_reference(SCENARIO, "cnn_lstm", runs[0][1], cost="terminal")
+    assert abs(terminal.fuel_g - float(np.sum(traces[0]["fuel_rate_gps"] * traces[0]["dt_s"]))) > \
+        1e-3 * terminal.fuel_g  # the graph's setpoints are the route cost's, not the terminal cost's
     shared = len(traces[1]["v_mps"])
     assert traces[0]["v_mps"][:shared].tolist() != traces[1]["v_mps"].tolist()  # the seeds do drive differently
 

@@ -1,9 +1,13 @@
 """ems: the genset setpoint every control period, from the DP-based MPC or its fallbacks.
 
 Subscribes /ems/velocity_forecast, /planning/speed_profile, /vehicle/odom, /vehicle/battery,
-/vehicle/genset_state; publishes /ems/genset_setpoint and /ems/decision. A period's decision is
+/vehicle/genset_state, /ems/charge_plan (the route plan's cost-to-go ends the MPC's horizon; used
+while its planner lives, ros.live_input, checked every period; else the terminal cost, said in the
+reason); publishes /ems/genset_setpoint and /ems/decision. A period's decision is
 made when its forecast has arrived with the vehicle state and the speed profile of the same
-instant (the plan beyond the predictor's steps; not waited for when no profiles come), or after
+instant (the plan beyond the predictor's steps; not waited for when no profiles come) and, while a
+route is published, a charge plan made a period ago when one is due (ros.live_input; replan_period_s
+of config/energy_planner.yaml), or after
 ``node.input_wait_s`` of wall time with what there is. The step itself (supervisor, road
 estimate, horizon, MPC or rule) is the offline loop's: tracked_ems.ems.controller; this node
 keeps the latest samples, decides when to step, and publishes. Parameters: mpc.*, rule.*,
@@ -24,6 +28,7 @@ from sensor_msgs.msg import BatteryState
 
 from tracked_ems.config import load_params
 from tracked_ems.ems import controller as ctl
+from tracked_ems.ems.charge_plan import load_charge_plan_params
 from tracked_ems.ems.dp import DpGrid, load_dp_grid
 from tracked_ems.ems.mpc import Mpc, MpcParams, load_mpc_params
 from tracked_ems.ems.plausibility import PlausibilityLimits, SocTracker, check_genset, check_odometry
@@ -34,8 +39,10 @@ from tracked_ems.errors import InputError
 from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.ros import convert, topics
+from tracked_ems.ros.live_input import LiveInput
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import DataclassParameters, NodeTiming, load_ems_timing
+from tracked_ems_msgs.msg import ChargePlan as ChargePlanMsg
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
 WATCHDOG_PERIOD_S = 0.02
@@ -77,6 +84,11 @@ class EmsNode(GraphNode):
             (SpeedProfile, topics.TOPIC_PROFILE, "profile", convert.speed_profile_from_msg, lambda _p: None, q_cmd)):
             self.subscribe(cls, topic, self.keeper(topic, attr, from_msg, plausible), qos)
         self.subscribe(VelocityForecast, topics.TOPIC_FORECAST, self.on_forecast, q_cmd)
+        self.plans = LiveInput(self, topics.TOPIC_CHARGE_PLAN, convert.charge_plan_from_msg, "charge plan",
+                               "energy planner", lambda plan: plan.t_s, self.try_decide, assume_live=self.headless)
+        self.replan_s = load_charge_plan_params().replan_period_s  # when the energy planner's next plan is due
+        self.subscribe(ChargePlanMsg, topics.TOPIC_CHARGE_PLAN, self.plans.on_msg, topics.QOS_CHARGE_PLAN,
+                       on_liveliness=self.plans.on_liveliness)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "waiting for inputs")
 
@@ -130,7 +142,10 @@ class EmsNode(GraphNode):
         # the plan beyond the forecast comes from the profile of the same instant, if profiles come at all
         pv, stream_timeout_s = self.profile, self.dt * self.sup_params.forecast_timeout_periods
         profile_in = pv is None or pv.t_s >= f.t_s - TOL or f.t_s - pv.t_s > stream_timeout_s + TOL
-        if states_in and profile_in:
+        # a charge plan due now (a route is published: a planner is meant to run) is waited for, as the profile
+        plan_in = not (self.count_publishers(topics.TOPIC_ROUTE) and self.plans.expected(
+            f.t_s, self.replan_s, self.dt, self.last is not None))
+        if states_in and profile_in and plan_in:
             self.decide(f.t_s)
 
     def watchdog(self) -> None:
@@ -150,6 +165,7 @@ class EmsNode(GraphNode):
 
     def decide(self, t_s: float) -> None:
         f = self.forecast
+        self.plans.give_up(t_s, self.replan_s, self.dt, self.last is not None)
         out = self.controller.step(self.controller_inputs(t_s))
         decision = out.decision
         soc = self.battery.soc if self.battery is not None else math.nan
@@ -166,6 +182,7 @@ class EmsNode(GraphNode):
     def controller_inputs(self, t_s: float) -> ctl.ControllerInputs:
         """The latest samples as the core controller's inputs."""
         o, b, g, f, pv = self.odom, self.battery, self.genset, self.forecast, self.profile
+        plan, plan_error = self.plans.current(t_s)
         return ctl.ControllerInputs(
             t_s,
             None if o is None else ctl.OdometryInput(o.t_s, o.speed_mps, o.yaw_rate_radps, o.reversing),
@@ -173,15 +190,16 @@ class EmsNode(GraphNode):
             None if g is None else ctl.GensetInput(g.t_s, g.engine_speed_rpm, g.genset_power_w),
             None if f is None else ctl.ForecastInput(f.t_s, f.v_mps, f.predictor),
             None if pv is None else ctl.ProfilePlan(pv.t_s, pv.profile, pv.road),
-            self.forecast_error,
-        )
+            self.forecast_error, charge_plan=plan, charge_plan_error=plan_error)
 
     def diagnostic_values(self) -> dict[str, object]:
+        plan, error = self.plans.current(self.last[0] + self.dt if self.last else math.inf)
         ages = {f"{name}_stamp_s": "none" if s is None else s.t_s for name, s in
                 (("odom", self.odom), ("battery", self.battery), ("genset", self.genset), ("forecast", self.forecast))}
         return {**ages, "last_decision_stamp_s": self.last[0] if self.last else "none",
                 "last_solve_time_s": self.last[2].solve_time_s if self.last else "none",
-                "road_resistance_coefficient": self.controller.road.resistance_coefficient}
+                "road_resistance_coefficient": self.controller.road.resistance_coefficient,
+                "charge_plan": "none: " + error if plan is None else f"{plan.route_id} made at {plan.t_s:.1f} s"}
 
 
 def main(args: list[str] | None = None) -> int:
