@@ -234,6 +234,6 @@ def test_a_recording_with_charge_plans_replays_to_the_same_setpoints(tmp_path) -
                           "velocity_predictor:predictor:=markov", *patient], log_path=tmp_path / "launch.log")
     assert proc.wait(timeout_s=180) == 0, proc.tail()
     replayed = replay_bag(tmp_path / "bag", ros_args=["-p", "velocity_predictor:predictor:=markov"], compare=True)
-    assert replayed.inputs["/ems/charge_plan"] == 2  # t = 0 and 30 s
+    assert replayed.inputs["/ems/charge_plan"] >= 2  # t = 0 and 30 s, and any replan as the drive departed
     assert replayed.comparison is not None and replayed.comparison["equal_within_tolerance"], replayed.comparison
     assert replayed.comparison["matched"] == 40
