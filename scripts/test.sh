@@ -26,7 +26,7 @@ echo "[test] mypy: $(elapsed "$t0") s"
 
 t0="$(now)"
 echo "[test] pytest test $*"
-python -m pytest test "$@" || failed+=(pytest)
+python -m pytest test --durations=15 "$@" || failed+=(pytest)
 echo "[test] pytest: $(elapsed "$t0") s"
 
 if ((${#failed[@]})); then

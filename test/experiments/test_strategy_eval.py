@@ -10,7 +10,7 @@ from tracked_ems.experiments.strategy_eval import exact_dp_fuel_g, score_scenari
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.sim.drivers import drive_scenario
 from tracked_ems.sim.scenario import TraceScenario, load_scenario
-from tracked_ems.sim.strategies import run_global_dp, run_mpc
+from tracked_ems.sim.strategies import ORACLE, run_global_dp, run_mpc
 
 PT = load_powertrain()
 DP_GRID_TOLERANCE = 0.003  # refining the DP grid 2x changes fuel by less than this (README)
@@ -26,7 +26,7 @@ def short_trace(seconds: int = 150) -> TraceScenario:
 def stop_and_go_score():
     # rule, ECMS, MPC with persistence and with the oracle, global DP: every kind of run (~20 s;
     # another MPC predictor added ~8 s and checks nothing these do not)
-    return score_scenario(load_scenario("stop_and_go"), PT, predictors=("persistence",))
+    return score_scenario(load_scenario("stop_and_go"), PT, predictors=("persistence",), route_predictors=(ORACLE,))
 
 
 def test_global_dp_is_a_lower_bound_at_equal_final_soc(stop_and_go_score):
@@ -48,6 +48,8 @@ def test_table_scores_the_rule_and_dp_consistently(stop_and_go_score):
     assert table["rule"]["gap_to_dp_exact_pct"] > 2.0  # stop-and-go leaves the rule well above the optimum
     for row in table.values():
         assert 0.6 <= row["soc_min"] <= row["soc_max"] <= 0.8
+    assert table["mpc_route_oracle"]["cost"] == "route" and table["mpc_oracle"]["cost"] == "terminal"
+    assert table["mpc_route_oracle"]["charge_plans"] >= stop_and_go_score.drive.duration_s / 30.0
 
 
 def test_mpc_with_the_whole_future_equals_global_dp():

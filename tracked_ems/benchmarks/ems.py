@@ -116,7 +116,9 @@ def _long_route_plan() -> tuple[ChargePlanner, ChargePlan, float]:
                     curvature_1pm=np.tile(route.curvature_1pm, 2), grade_rad=np.tile(route.grade_rad, 2),
                     v_max_mps=None if route.v_max_mps is None else np.tile(route.v_max_mps, 2),
                     stops_s_m=np.concatenate([route.stops_s_m, [route.s_m[-1]], route.stops_s_m + offset]),
-                    dwell_s=np.concatenate([route.dwell_s, [0.0], route.dwell_s]))
+                    dwell_s=np.concatenate([route.dwell_s, [0.0], route.dwell_s]),
+                    x_m=None if route.x_m is None else np.tile(route.x_m, 2),
+                    y_m=None if route.y_m is None else np.tile(route.y_m, 2))
     planner = ChargePlanner(pt, replace(load_charge_plan_params(), horizon_max_s=CHARGE_PLAN_ROUTE_S))
     state = RouteState(0.0, 0.0, 0.0, pt.params.limits.soc_initial, pt.params.vehicle.rolling_resistance)
     planner.plan(twice, state)  # warm-up (imports, caches)

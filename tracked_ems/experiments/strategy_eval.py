@@ -69,7 +69,8 @@ def _key(soc: float) -> float:
 
 def score_scenario(scenario: Scenario, powertrain: Powertrain, seed: int = 0,
                    predictors: Sequence[str] = EVALUATED_PREDICTORS, mpc_params: MpcParams | None = None,
-                   progress: Callable[[str], None] | None = None, plan_steps: int = 0) -> ScenarioScore:
+                   progress: Callable[[str], None] | None = None, plan_steps: int = 0,
+                   route_predictors: Sequence[str] = ROUTE_PREDICTORS) -> ScenarioScore:
     """Drive once, run every strategy on the drive, re-solve global DP at each run's final SOC.
 
     ``plan_steps``: plan length to keep in the drive if more than the MPC needs (a horizon sweep);
@@ -89,7 +90,7 @@ def score_scenario(scenario: Scenario, powertrain: Powertrain, seed: int = 0,
         say(f"mpc_{predictor}")
         runs[f"mpc_{predictor}"] = run_mpc(drive, powertrain, predictor, params)
     if drive.route is not None:
-        for predictor in ROUTE_PREDICTORS:
+        for predictor in route_predictors:
             say(f"mpc_route_{predictor}")
             runs[f"mpc_route_{predictor}"] = run_mpc(drive, powertrain, predictor, replace(params, cost="route"))
     say("global_dp")
