@@ -24,9 +24,13 @@ def short_trace(seconds: int = 150) -> TraceScenario:
 
 @pytest.fixture(scope="module")
 def stop_and_go_score():
-    # rule, ECMS, MPC with persistence and with the oracle, global DP: every kind of run (~20 s;
-    # another MPC predictor added ~8 s and checks nothing these do not)
-    return score_scenario(load_scenario("stop_and_go"), PT, predictors=("persistence",), route_predictors=(ORACLE,))
+    # rule, ECMS, MPC with persistence and with the oracle, the route MPC, global DP: every kind of
+    # run (another MPC predictor added ~8 s and checks nothing these do not). ECMS with 6 of its 12
+    # bisections: its factor is not what these tests check (~8 s less).
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr("tracked_ems.sim.strategies.ECMS_BISECTIONS", 6)
+        return score_scenario(load_scenario("stop_and_go"), PT, predictors=("persistence",),
+                              route_predictors=(ORACLE,))
 
 
 def test_global_dp_is_a_lower_bound_at_equal_final_soc(stop_and_go_score):

@@ -40,8 +40,9 @@ def test_route_cost_closes_most_of_the_gap_on_a_wrong_route(name: str) -> None:
     scenario = load_scenario(name)
     assert isinstance(scenario, PathScenario) and scenario.stop_s.any()
     route = driver_for(scenario, 1.0, 5, 0, 1).route()  # what the mission plan says
-    drive = replace(drive_scenario(wrong_world(scenario)), route=route)
-    assert drive.duration_s > drive_scenario(scenario).duration_s + 0.5 * float(scenario.stop_s.sum())
+    world = wrong_world(scenario)
+    np.testing.assert_allclose(driver_for(world, 1.0, 5, 0, 1).route().dwell_s, DWELL_FACTOR * route.dwell_s)
+    drive = replace(drive_scenario(world), route=route)
     rule = run_rule(drive, PT)
     mpc = run_mpc(drive, PT, "cnn_lstm", replace(load_mpc_params(), cost="route"))
     assert int(mpc.extra["charge_plans"]) > drive.duration_s / 60.0  # replanned as the drive departed
