@@ -139,24 +139,30 @@ def bench_charge_plan() -> dict[str, Any]:
 
 def bench_mpc_route(quick: bool) -> dict[str, Any]:
     """MPC ``decide`` at the default horizon with the route cost: the charge plan looked up at the
-    horizon's end (not solved) every step, on the default drive's demand and random states."""
+    horizon's end (not solved) every step, on the default drive's demand and random states; the
+    plain MPC on the very same inputs beside it (``ratio_to_plain``: this machine's times swing)."""
     pt = load_powertrain()
     _, plan, _ = _long_route_plan()
     drive = drive_scenario(load_scenario("default"))
     demand = np.concatenate([drive_demand_w(drive, pt), np.zeros(40)])
     base = replace(load_mpc_params(), cost="route")
-    mpc = Mpc(pt, base, load_dp_grid(), drive.dt_s)
+    route_mpc = Mpc(pt, base, load_dp_grid(), drive.dt_s)
+    plain_mpc = Mpc(pt, replace(base, cost="terminal"), load_dp_grid(), drive.dt_s)
     lim = pt.params.limits
     rng = np.random.default_rng(0)
-    times = []
+    routed, plain = [], []
     for k in rng.choice(drive.n_steps, size=60 if quick else 400, replace=False):
         speed = float(rng.uniform(lim.engine_speed_min_rpm, lim.engine_speed_max_rpm))
+        soc = float(rng.uniform(0.62, 0.78))
+        window = demand[k:k + base.horizon_steps]
         tick = time.perf_counter()
         s_end = float(drive.s_m[k]) + 25.0
-        terminal = RouteReference(s_end, plan.planned_soc_at(s_end))
-        inputs = EmsInputs(float(k), float(rng.uniform(0.62, 0.78)), speed, demand[k:k + base.horizon_steps],
-                           terminal)
-        mpc.decide(inputs, drive.dt_s)
-        times.append(time.perf_counter() - tick)
-    return {**_percentiles(times), "horizon_steps": base.horizon_steps, "plan_stages": int(plan.s_m.size),
-            "soc_points": base.soc_points}
+        route_mpc.decide(EmsInputs(float(k), soc, speed, window, RouteReference(s_end, plan.planned_soc_at(s_end))),
+                         drive.dt_s)
+        routed.append(time.perf_counter() - tick)
+        tick = time.perf_counter()
+        plain_mpc.decide(EmsInputs(float(k), soc, speed, window), drive.dt_s)
+        plain.append(time.perf_counter() - tick)
+    out = _percentiles(routed)
+    return {**out, "plain": _percentiles(plain), "ratio_to_plain": out["p50_s"] / float(np.median(plain)),
+            "horizon_steps": base.horizon_steps, "plan_stages": int(plan.s_m.size), "soc_points": base.soc_points}
