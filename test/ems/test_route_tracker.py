@@ -29,7 +29,7 @@ def test_ground_resistance_follows_the_bus_power_less_the_grade() -> None:
     v = 5.0
     for k in range(30):
         p_bus = float(step_demand_w(np.array([v]), np.array([v]), 1.0, np.array([0.03]), np.zeros(1), 0.1, vehicle)[0])
-        state = tracker.observe(route, float(k), v * k, 0.0, v, 0.0, 0.7, p_bus if k else None)
+        state = tracker.observe(route, float(k), v * k, 0.0, v, 0.0, 0.7, p_bus if k else None, 0.0)
         assert state.ground_resistance == pytest.approx(reference.value)
         assert state.s_m == pytest.approx(v * k)
         if k:
@@ -42,14 +42,14 @@ def test_no_estimate_across_a_gap_or_without_bus_power() -> None:
     vehicle = load_powertrain().params.vehicle
     tracker = RouteTracker(vehicle, 1.0)
     route = straight()
-    tracker.observe(route, 0.0, 0.0, 0.0, 5.0, 0.0, 0.7, None)
-    tracker.observe(route, 2.0, 10.0, 0.0, 5.0, 0.0, 0.7, 50_000.0)  # 2 s later: not consecutive
-    tracker.observe(route, 3.0, 15.0, 0.0, 5.0, 0.0, 0.7, None)  # no bus power
+    tracker.observe(route, 0.0, 0.0, 0.0, 5.0, 0.0, 0.7, None, 0.0)
+    tracker.observe(route, 2.0, 10.0, 0.0, 5.0, 0.0, 0.7, 50_000.0, 0.0)  # 2 s later: not consecutive
+    tracker.observe(route, 3.0, 15.0, 0.0, 5.0, 0.0, 0.7, None, 0.0)  # no bus power
     assert tracker.ground.value == vehicle.rolling_resistance
 
 
 def test_a_new_route_is_searched_from_scratch() -> None:
     tracker = RouteTracker(load_powertrain().params.vehicle, 1.0)
-    assert tracker.observe(straight("a"), 0.0, 500.0, 0.0, 5.0, 0.0, 0.7, None).s_m == pytest.approx(500.0)
-    assert tracker.observe(straight("a"), 1.0, 100.0, 0.0, 5.0, 0.0, 0.7, None).s_m == pytest.approx(500.0)
-    assert tracker.observe(straight("b"), 2.0, 100.0, 0.0, 5.0, 0.0, 0.7, None).s_m == pytest.approx(100.0)
+    assert tracker.observe(straight("a"), 0.0, 500.0, 0.0, 5.0, 0.0, 0.7, None, 0.0).s_m == pytest.approx(500.0)
+    assert tracker.observe(straight("a"), 1.0, 100.0, 0.0, 5.0, 0.0, 0.7, None, 0.0).s_m == pytest.approx(500.0)
+    assert tracker.observe(straight("b"), 2.0, 100.0, 0.0, 5.0, 0.0, 0.7, None, 0.0).s_m == pytest.approx(100.0)

@@ -18,7 +18,8 @@ coarse DP over it:
   value of charge (``mpc.charge_value_g_per_soc``).
 
 The result is the cost-to-go over SOC at the stage boundaries, indexed by the route's arc
-length: the MPC's terminal cost at the position its horizon ends (``ChargePlan.at``). Hand
+length, and the optimal SOC path it gives a vehicle at the SOC target now: the reference the
+MPC's ``route`` cost pulls towards where its horizon ends (``ChargePlan.planned_soc_at``). Hand
 written because it is a 1-D DP over a few hundred stages (~10 ms); the 2-D engine of
 ``ems.dp`` would solve engine-speed states the plan does not need, ~50x slower.
 """
@@ -120,15 +121,6 @@ class ChargePlan:
     def planned_soc_at(self, s_m: float) -> float:
         return float(np.interp(s_m, self.s_m, self.planned_soc))
 
-    def at(self, s_m: float) -> FloatArray:
-        """Cost-to-go over ``soc`` at arc length ``s_m`` (linear between points, held beyond the ends)."""
-        if self.s_m.size == 1 or s_m <= self.s_m[0]:
-            return np.asarray(self.cost_to_go_g[0], dtype=np.float64)
-        if s_m >= self.s_m[-1]:
-            return np.asarray(self.cost_to_go_g[-1], dtype=np.float64)
-        i = int(np.searchsorted(self.s_m, s_m) - 1)
-        w = (s_m - self.s_m[i]) / (self.s_m[i + 1] - self.s_m[i])
-        return np.asarray((1.0 - w) * self.cost_to_go_g[i] + w * self.cost_to_go_g[i + 1], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -164,6 +156,8 @@ class ChargePlanner:
         self.charge_value = charge_value_g_per_soc(powertrain)
         self.plan_: ChargePlan | None = None
         self.schedule_: Schedule | None = None
+        self.reason = ""  # why the current plan was made (``due``'s answer then)
+        self.plans_made = 0
 
     # ------------------------------------------------------------------ when
     def due(self, state: RouteState, route_id: str) -> str:
@@ -185,9 +179,12 @@ class ChargePlanner:
         return ""
 
     def update(self, route: Route, state: RouteState) -> ChargePlan:
-        """The current plan, replanned first when ``due``."""
-        if self.due(state, route.route_id) or self.plan_ is None:
-            return self.plan(route, state)
+        """The current plan, replanned first when ``due`` (``reason`` then says why)."""
+        why = self.due(state, route.route_id)
+        if why or self.plan_ is None:
+            plan = self.plan(route, state)
+            self.reason = why
+            return plan
         return self.plan_
 
     # ------------------------------------------------------------------ how
@@ -212,6 +209,7 @@ class ChargePlanner:
                           np.asarray(s_bounds[keep], dtype=np.float64), self.soc_grid.copy(),
                           np.asarray(values[keep], dtype=np.float64), np.asarray(soc_path[keep], dtype=np.float64))
         self.plan_, self.schedule_ = plan, sched
+        self.plans_made += 1
         return plan
 
     def within_power(self, route: Route, ground_resistance: float) -> Route:

@@ -16,7 +16,7 @@ oracle's true demand, :attr:`ForecastInput.p_req_w`).
 
 With a route charge plan (:class:`~tracked_ems.ems.charge_plan.ChargePlan`, made by the energy
 planner), the controller keeps the vehicle's position on the route by odometry from the plan's
-stamp and hands the strategy the plan's cost-to-go where the horizon is predicted to end; a plan
+stamp and hands the strategy the plan's reference SOC where the horizon is predicted to end; a plan
 that is stale, from the future or made before the odometry it can be placed on is not used, and
 the decision's reason says so. It also keeps the slow ground-resistance estimate the planner
 needs (:attr:`EmsController.ground_resistance`).

@@ -19,12 +19,11 @@ import math
 import numpy as np
 
 from tracked_ems.ems.charge_plan import RouteState
+from tracked_ems.ems.controller import STAMP_TOLERANCE_S
 from tracked_ems.ems.forecast import GroundResistance, RoadEstimate, estimate_road
 from tracked_ems.errors import InputError
 from tracked_ems.model.params import VehicleParams
 from tracked_ems.planning.route import Route, route_arc_length_m
-
-STAMP_TOLERANCE_S = 1e-6  # as the control step's: stamps are ns integers
 
 
 class RouteTracker:
@@ -41,10 +40,10 @@ class RouteTracker:
         self.s_m: float | None = None  # the last arc length on the current route
 
     def observe(self, route: Route, t_s: float, x_m: float, y_m: float, v_mps: float, yaw_rate_radps: float,
-                soc: float, p_bus_w: float | None, t_route_s: float = 0.0) -> RouteState:
-        """The vehicle on ``route`` at ``t_s`` (speed magnitude ``v_mps``; ``p_bus_w`` the genset + battery
-        power over the step just ended, None when unknown; ``t_route_s`` the time since a trace route's
-        start). A new route id starts the search for the vehicle over the whole route."""
+                soc: float, p_batt_w: float | None, p_gen_w: float, t_route_s: float = 0.0) -> RouteState:
+        """The vehicle on ``route`` at ``t_s`` (speed magnitude ``v_mps``; ``p_batt_w`` and ``p_gen_w`` the
+        battery (None when unknown) and genset power over the step just ended; ``t_route_s`` the time since
+        a trace route's start). A new route id starts the search for the vehicle over the whole route."""
         if not all(math.isfinite(v) for v in (t_s, v_mps, yaw_rate_radps, soc, t_route_s)):
             raise InputError("route tracker: stamp, speed, yaw rate, SOC and route time must be finite")
         if route.route_id != self._route_id:
@@ -52,6 +51,7 @@ class RouteTracker:
         s_m = route_arc_length_m(route, x_m, y_m, self.s_m)
         state = RouteState(t_s, s_m, v_mps, soc, self.ground.value, t_route_s)
         previous, dt = self._previous, self.dt_s
+        p_bus_w = None if p_batt_w is None else p_batt_w + p_gen_w  # demand + friction braking
         if previous is not None and p_bus_w is not None and abs(t_s - previous[0] - dt) <= STAMP_TOLERANCE_S:
             estimate = estimate_road(p_bus_w, previous[1], v_mps, dt, yaw_rate_radps, self.vehicle, self.road)
             if estimate is not self.road:  # observable (moving, no friction braking)

@@ -25,9 +25,9 @@ from typing import Any, Generic, TypeVar
 from rclpy.node import Node
 
 from tracked_ems.errors import InputError
+from tracked_ems.ros.convert import STAMP_TOLERANCE_S as TOL_S
 
 T = TypeVar("T")
-TOL_S = 1e-6  # stamps are ns integers
 
 
 class LiveInput(Generic[T]):

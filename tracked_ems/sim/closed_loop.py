@@ -179,7 +179,6 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
     solve: list[float] = []
     last: StepRecord | None = None
     route = drive.route if charge_planner is not None else None
-    plans = 0
     plan: ChargePlan | None = None  # the energy planner's latest, made at an earlier step
     for k in range(drive.n_steps):
         inputs = demand.inputs(k, measured_inputs(state, last), state.distance_m)
@@ -187,7 +186,6 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
             inputs = replace(inputs, charge_plan=plan)
             where = RouteState(state.t_s, state.distance_m, state.v_mps, state.soc, controller.ground_resistance,
                                t_route_s=state.t_s - float(drive.t_s[0]))
-            plans += bool(charge_planner.due(where, route.route_id))
             plan = charge_planner.update(route, where)
         tick = time.perf_counter()
         decision = controller.step(inputs).decision
@@ -201,7 +199,7 @@ def run_drive(drive: Drive, strategy: Strategy, demand: DemandSource, powertrain
     result = RunResult(drive.name, strategy.name, records, modes, solve, state.soc, time.perf_counter() - started,
                        charge_value_g_per_soc)
     if route is not None:
-        result.extra["charge_plans"] = plans
+        result.extra["charge_plans"] = charge_planner.plans_made if charge_planner is not None else 0
     return result
 
 

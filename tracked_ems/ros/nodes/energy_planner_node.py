@@ -141,16 +141,16 @@ class EnergyPlannerNode(GraphNode):
             self.set_status(DiagnosticStatus.WARN, "route in another frame than the odometry: no plan")
             self.withdraw_plan()
             return
-        p_bus = None if b.p_batt_w is None else b.p_batt_w + g.genset_power_w
-        state = self.tracker.observe(route.route, o.t_s, o.x_m, o.y_m, o.speed_mps, o.yaw_rate_radps, b.soc, p_bus,
-                                     o.t_s - route.start_t_s)
-        started, why = time.perf_counter(), self.planner.due(state, route.route.route_id)
+        state = self.tracker.observe(route.route, o.t_s, o.x_m, o.y_m, o.speed_mps, o.yaw_rate_radps, b.soc,
+                                     b.p_batt_w, g.genset_power_w, o.t_s - route.start_t_s)
+        started = time.perf_counter()
         plan = self.planner.update(route.route, state)
         if plan is not self.plan:
             self.plan, self.plan_frame, self.solve_s = plan, route.frame_id, time.perf_counter() - started
             self.publish(self.pub, convert.charge_plan_msg(plan, route.frame_id))
             self.count("plans")
-            self.log.info(f"t = {plan.t_s:.1f} s, s = {plan.vehicle_s_m:.1f} m: new plan ({why}, {self.solve_s:.3f} s)")
+            self.log.info(f"t = {plan.t_s:.1f} s, s = {plan.vehicle_s_m:.1f} m: new plan ({self.planner.reason}, "
+                          f"{self.solve_s:.3f} s)")
         self.set_status(DiagnosticStatus.OK, f"plan of {plan.route_id} made at {plan.t_s:.1f} s")
 
     def diagnostic_values(self) -> dict[str, object]:
