@@ -207,8 +207,10 @@ def test_malformed_routes_and_plans_and_route_changes(start_proc) -> None:  # ty
         peer.wait(lambda: len([m for t, m in decisions if t > ended]) >= 3, 10, "decisions past the route's end")
 
         setpoints = [m for _, m in listener.msgs[topics.TOPIC_SETPOINT]]
-        stamps = [m.header.stamp.sec for m in setpoints]
-        assert all(b - a in (0, 1) for a, b in zip(stamps, stamps[1:])), f"a gap in setpoints: {stamps}"
+        # a setpoint every period: no interval of 1.5 periods or more (whole seconds of the stamps showed a
+        # false gap when one period fired a little late on a loaded machine: 617.99 s, then 619.01 s)
+        stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in setpoints]
+        assert all(b - a < 1.5 for a, b in zip(stamps, stamps[1:])), f"a gap in setpoints: {stamps}"
         assert_setpoints_inside_limits(setpoints)
         assert ems.alive() and planner.alive(), ems.tail() + planner.tail()
         assert "ignoring bad message on /ems/charge_plan" in ems.output()
