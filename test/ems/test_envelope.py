@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tracked_ems.ems.envelope import POWER_TOLERANCE_W, TORQUE_TOLERANCE_NM, SetpointEnvelope
@@ -41,6 +41,7 @@ def assert_inside(env: SetpointEnvelope, setpoint: GensetSetpoint, power_w: floa
 @given(speed=any_float, torque=any_float, power=any_float,
        last=st.one_of(st.none(), any_float, st.floats(1000.0, 3000.0)),
        elapsed=st.one_of(st.just(1.0), any_float))
+@example(speed=0.0, torque=286.0, power=0.0, last=2657.0, elapsed=1.0)  # CI found it: 60034 W at 2457 rpm
 def test_any_setpoint_comes_out_inside(envelope: SetpointEnvelope, speed: float, torque: float, power: float,
                                        last: float | None, elapsed: float) -> None:
     result = envelope.enforce(GensetSetpoint(speed, torque), power, last, elapsed)

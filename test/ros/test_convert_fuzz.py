@@ -249,3 +249,11 @@ def test_decision_from_msg(head: Any, mode: int, reason: str, solve: float, fuel
     decision = outcome(convert.decision_from_msg, msg)
     if decision is not None:  # a record for replay and reports: values as sent, the mode a known one
         assert int(decision.mode) in convert.MODE_VALUES
+
+
+def test_a_cloud_of_zero_byte_points_is_refused_in_one_line() -> None:
+    """CI found it: point_step 0 with 4e9 x 4e9 points made numpy raise 'Maximum allowed dimension'."""
+    msg = NS(header=NS(stamp=NS(sec=1, nanosec=0), frame_id="map"), height=2**32 - 1, width=2**32 - 1, fields=[],
+             is_bigendian=False, point_step=0, row_step=0, data=b"", is_dense=True)
+    with pytest.raises(InputError, match="point_step 0"):
+        convert.path_attributes_from_msg(msg)

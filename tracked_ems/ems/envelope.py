@@ -30,6 +30,7 @@ from tracked_ems.model.genset import Genset, GensetSetpoint
 SPEED_TOLERANCE_RPM = 1e-6
 TORQUE_TOLERANCE_NM = 1e-6
 POWER_TOLERANCE_W = 15.0
+POWER_BISECTIONS = 40  # torque to ~3e-10 of the shaft limit where the power limit is cut by bisection
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,16 @@ class SetpointEnvelope:
         (the plant applies the torque over the step), and the genset power limit at the step speed."""
         step = self.step_speed_rpm(speed_rpm, last_speed_rpm)
         shaft = max(float(self.genset.shaft_torque_max_nm(s)) for s in {speed_rpm, step})
-        return min(shaft, float(self.genset.generator_torque_for_power_nm(step, self.power_max_w)[0, 0]))
+        torque = min(shaft, float(self.genset.generator_torque_for_power_nm(step, self.power_max_w)[0, 0]))
+        if float(self.genset.electric_power_w(step, torque)) <= self.power_max_w + POWER_TOLERANCE_W:
+            return torque
+        # The command speed's shaft limit at a step speed where the generator reaches less than the
+        # power limit (the inverse is +inf there) can still give more than it: bisect on the power.
+        lo, hi = 0.0, torque
+        for _ in range(POWER_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if float(self.genset.electric_power_w(step, mid)) <= self.power_max_w else (lo, mid)
+        return lo
 
     def power_w(self, setpoint: GensetSetpoint, last_speed_rpm: float | None) -> float:
         """Electric power of ``setpoint`` at the step speed (eq. 15c)."""

@@ -220,7 +220,9 @@ def path_attributes_from_msg(msg: Any) -> PathAttributes:
     data = msg.data if isinstance(msg.data, bytes) else np.asarray(msg.data, dtype=np.uint8).tobytes()
     if len(data) != step * n_points:
         raise InputError(f"path attributes: {len(data)} data bytes for {n_points} points of {step} bytes")
-    raw = np.frombuffer(data, dtype=np.uint8).reshape(n_points, step) if step else np.zeros((n_points, 0), np.uint8)
+    if step == 0 and n_points:
+        raise InputError(f"path attributes: point_step 0 for {n_points} points")
+    raw = np.frombuffer(data, dtype=np.uint8).reshape(n_points, step) if step else np.zeros((0, 0), np.uint8)
     values: dict[str, FloatArray] = {}
     for field in msg.fields:
         name, offset = str(field.name), int(field.offset)
