@@ -30,6 +30,8 @@ setup(
             "ems = tracked_ems.ros.nodes.ems_node:main",
             "plant_sim = tracked_ems.ros.nodes.plant_sim_node:main",
             "energy_planner = tracked_ems.ros.nodes.energy_planner_node:main",
+            "ems_stack = tracked_ems.ros.nodes.ems_stack:main",
+            "lifecycle_manager = tracked_ems.ros.lifecycle_manager:main",
         ],
     },
 )

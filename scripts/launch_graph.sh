@@ -4,8 +4,17 @@
 #
 #   scripts/launch_graph.sh [--scenario FILE|NAME] [--duration S] [--rate X] [--record DIR]
 #                           [--out DIR] [--domain ID] [--predictor NAME] [--seed N]
-#                           [--set NODE:PARAM:=VALUE ...]
+#                           [--set NODE:PARAM:=VALUE ...] [--vehicle] [--single-process]
+#                           [--remap FROM:=TO ...] [--no-autostart]
 #
+# --vehicle: no plant_sim; wall-clock time (use_sim_time false) against the vehicle stack's topics
+#   (README "Vehicle interface"); runs until SIGINT/SIGTERM or a node dies.
+# --single-process: speed_planner, velocity_predictor, energy_planner and ems in one process
+#   (ems_stack, a multi-threaded executor), same topics and parameters.
+# --remap /vehicle/odom:=/odom: renames a topic for every node, as ROS remapping (repeatable).
+# --no-autostart: the managed nodes stay unconfigured for an external lifecycle manager (their
+#   change_state services); by default lifecycle_manager configures them, then activates them, in
+#   order (a node whose configure fails: the launcher names it and the reason, exit 1).
 # --rate X: sim time runs X times wall time (0 = as fast as the lockstep allows; default 10).
 # --duration S: stop after S s of sim time (default: the end of the scenario).
 # --out DIR: per-node logs (DIR/logs/<node>.log), summary.json, trace.csv (default out/graph).
@@ -22,8 +31,10 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
 scenario="" duration="" rate="" record="" out="$ROOT/out/graph" domain="${ROS_DOMAIN_ID:-}" predictor="" seed=""
+vehicle=0 single=0 autostart=1
 sets=()  # the user's --set NODE:PARAM:=VALUE, in order
-usage() { sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; }
+remaps=()  # -r FROM:=TO for every node
+usage() { sed -n '2,31p' "$0" | sed 's/^# \{0,1\}//'; }
 while (($#)); do
     case "$1" in
         --scenario) scenario="$2"; shift 2 ;;
@@ -35,6 +46,12 @@ while (($#)); do
         --predictor) predictor="$2"; shift 2 ;;
         --seed) seed="$2"; shift 2 ;;
         --set) sets+=("$2"); shift 2 ;;
+        --vehicle) vehicle=1; shift ;;
+        --single-process) single=1; shift ;;
+        --no-autostart) autostart=0; shift ;;
+        --remap)
+            [[ "${2:-}" == /*:=/* ]] || { echo "launch_graph: --remap ${2:-}: expected /FROM:=/TO (absolute topic names)" >&2; exit 2; }
+            remaps+=(-r "$2"); shift 2 ;;
         -h|--help) usage; exit 0 ;;
         *) echo "launch_graph: unknown argument $1" >&2; usage >&2; exit 2 ;;
     esac
@@ -88,12 +105,19 @@ start() {  # start NAME EXECUTABLE ARGS...: node NAME with its log under $out/lo
     pids[$name]=$!
     order+=("$name")
 }
-node_args() {  # node_args NAME: the ROS arguments every node gets
-    local params="$ROOT/config/$1.yaml"
-    printf '%s\n' --ros-args -p use_sim_time:=true
-    [[ -f "$params" ]] && printf '%s\n' --params-file "$params"
+sim_time=true
+((vehicle)) && sim_time=false
+node_args() {  # node_args NAME...: the ROS arguments of a process running these nodes
+    local name params
+    printf '%s\n' --ros-args -p "use_sim_time:=$sim_time" "${remaps[@]}"
+    for name in "$@"; do
+        params="$ROOT/config/$name.yaml"
+        [[ -f "$params" ]] && printf '%s\n' --params-file "$params"
+        [[ " $MANAGED " == *" $name "* ]] && printf '%s\n' -p "$name:autostart:=false"  # lifecycle_manager drives them
+    done
     return 0
 }
+MANAGED="speed_planner velocity_predictor energy_planner ems"  # configured, then activated, in this order
 
 stop_all() {  # SIGTERM every live node (newest first), wait up to 10 s, then SIGKILL what is left
     # (TERM, not INT: a non-interactive shell starts background jobs with SIGINT ignored, so a
@@ -125,20 +149,33 @@ trap 'on_signal SIGTERM 143' TERM
 echo "launch_graph: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, output $out"
 if [[ -n "$record" ]]; then
     if [[ -x "$VIRTUAL_ENV/bin/bag_recorder" ]]; then
-        start bag_recorder "$VIRTUAL_ENV/bin/bag_recorder" --ros-args -p use_sim_time:=true -p "output:=$record"
+        start bag_recorder "$VIRTUAL_ENV/bin/bag_recorder" --ros-args -p "use_sim_time:=$sim_time" "${remaps[@]}" \
+            -p "output:=$record"
     else
         echo "launch_graph: no bag_recorder installed; --record ignored" >&2
     fi
 fi
 # shellcheck disable=SC2046  # word splitting of node_args (paths without spaces) is intended
-{
+if ((single)); then
+    start ems_stack "$VIRTUAL_ENV/bin/ems_stack" $(node_args $MANAGED) "${p_speed_planner[@]}" \
+        "${p_velocity_predictor[@]}" "${p_energy_planner[@]}" "${p_ems[@]}"
+else
     start ems "$VIRTUAL_ENV/bin/ems" $(node_args ems) "${p_ems[@]}"
     start energy_planner "$VIRTUAL_ENV/bin/energy_planner" $(node_args energy_planner) "${p_energy_planner[@]}"
     start velocity_predictor "$VIRTUAL_ENV/bin/velocity_predictor" $(node_args velocity_predictor) \
         "${p_velocity_predictor[@]}"
     start speed_planner "$VIRTUAL_ENV/bin/speed_planner" $(node_args speed_planner) "${p_speed_planner[@]}"
-    start plant_sim "$VIRTUAL_ENV/bin/plant_sim" $(node_args plant_sim) "${p_plant_sim[@]}"
+fi
+start_plant() {  # the simulated vehicle, once the EMS side is active (its step 0 must find them listening)
+    ((vehicle)) || start plant_sim "$VIRTUAL_ENV/bin/plant_sim" $(node_args plant_sim) "${p_plant_sim[@]}"
 }
+if ((autostart)); then
+    # shellcheck disable=SC2086  # MANAGED is a list of names
+    start lifecycle_manager "$VIRTUAL_ENV/bin/lifecycle_manager" --nodes $MANAGED
+else
+    echo "launch_graph: --no-autostart: $MANAGED wait for change_state (configure, then activate)"
+    start_plant
+fi
 echo "launch_graph: started $(for name in "${order[@]}"; do printf '%s=%s ' "$name" "${pids[$name]}"; done)"
 
 status=0
@@ -150,6 +187,21 @@ while true; do
     set -e
     [[ -n "$finished_pid" ]] || continue  # interrupted by a signal the trap handles
     for name in "${order[@]}"; do [[ "${pids[$name]}" == "$finished_pid" ]] && break; done
+    if [[ "$name" == lifecycle_manager ]]; then
+        unset "pids[lifecycle_manager]"
+        kept=()
+        for n in "${order[@]}"; do [[ "$n" == lifecycle_manager ]] || kept+=("$n"); done
+        order=("${kept[@]}")
+        if ((code == 0)); then
+            echo "launch_graph: $(tail -n 1 "$out/logs/lifecycle_manager.log")"
+            start_plant
+            echo "launch_graph: EMS side active${pids[plant_sim]:+; started plant_sim=${pids[plant_sim]}}"
+            continue
+        fi
+        echo "launch_graph: $(grep -m1 '^lifecycle_manager: ' "$out/logs/lifecycle_manager.log" | sed 's/^lifecycle_manager: //' || echo "lifecycle_manager failed (exit $code)")" >&2
+        status=1
+        break
+    fi
     if [[ "$name" == plant_sim && $code -eq 0 ]]; then
         echo "launch_graph: plant_sim finished the scenario; stopping the graph"
         break

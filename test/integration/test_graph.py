@@ -70,13 +70,16 @@ def test_graph_equals_the_offline_loop_and_two_graphs_do_not_cross_talk(tmp_path
     assert traces[0]["v_mps"][:shared].tolist() != traces[1]["v_mps"].tolist()  # the seeds do drive differently
 
 
-def test_launcher_names_the_node_that_died(tmp_path: Path) -> None:
+def test_launcher_names_the_node_whose_configure_failed(tmp_path: Path) -> None:
+    """A value the launcher's type check lets through but the node refuses at configure (out of range):
+    the lifecycle manager names the node and the reason, the launcher stops the rest, exit 1, no
+    traceback (a node that dies later: test_launch_faults.test_a_killed_node_keeps_summary_and_trace)."""
     out = tmp_path / "graph"
     proc = launch(out, "--scenario", SCENARIO, "--duration", "30", "--set", "ems:mpc.horizon_steps:=0")
-    code = proc.wait(timeout_s=60)
+    code = proc.wait(timeout_s=90)
     assert code == 1
-    assert re.search(r"node ems died \(exit code 2\)", proc.output()), proc.output()
-    assert "horizon_steps" in (out / "logs" / "ems.log").read_text()
+    assert re.search(r"launch_graph: ems: configure failed: .*mpc\.horizon_steps", proc.output()), proc.output()
+    assert "Traceback" not in proc.output() + (out / "logs" / "ems.log").read_text()
 
 
 def test_sigint_stops_every_node(tmp_path: Path) -> None:

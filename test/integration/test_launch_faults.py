@@ -252,3 +252,4 @@ def test_a_directory_as_scenario_ends_the_launch_naming_plant_sim(tmp_path: Path
     assert launched.wait(timeout_s=90) == 1
     assert re.search(r"node plant_sim died \(exit code 2\)", launched.output()), launched.output()
     assert "Traceback" not in launched.output()
+

@@ -132,3 +132,107 @@ def run(quick: bool = False) -> dict[str, Any]:
                      "steps": steps},
         "machine_load_1min": os.getloadavg()[0],
     }
+
+
+# ---------------------------------------------------------------- footprint (issue: one process, small)
+FOOTPRINT_TARGETS = {"single_process_rss_mb": 200.0, "cpu_pct_1x": 10.0, "first_setpoint_s": 5.0,
+                     "node_rss_mb": 150.0}
+FIRST_SETPOINT_TIMEOUT_S = 120.0
+
+
+def _free_domain() -> tuple[int, Any]:
+    """A ROS_DOMAIN_ID no other session holds (the lock files launch_graph.sh and the tests take)."""
+    import fcntl
+
+    for domain in range(1, 102):
+        handle = open(Path(tempfile.gettempdir()) / f"tracked_ems_domain_{domain}.lock", "a")  # noqa: SIM115
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError("no free ROS_DOMAIN_ID in 1..101")
+
+
+def footprint(quick: bool = False) -> dict[str, Any]:
+    """The EMS side as a vehicle computer runs it: ``ems_stack`` (speed_planner, velocity_predictor,
+    energy_planner and ems in one process, autostarting) started beside an already running
+    plant_sim at x1 (sim time = wall time). ``first_setpoint_s``: from starting the process to the
+    first setpoint arriving at a probe (imports, model and weights, discovery, the first plan,
+    forecast and MPC solve); ``single_process_rss_mb``: its peak RSS (VmHWM); ``cpu_pct_1x``: its CPU
+    time over the steady window (after the first setpoint) in % of one core. The per-node RSS of
+    separate processes is ``graph.nodes_x1``'s (target <= 150 MB each)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.utilities import try_shutdown
+
+    from tracked_ems.ros import topics
+
+    window_s = 20.0 if quick else 60.0
+    domain, lock = _free_domain()
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    bin_dir = Path(os.environ.get("VIRTUAL_ENV", ROOT / ".venv")) / "bin"
+    config = ROOT / "config"
+    ros = ["--ros-args", "-p", "use_sim_time:=true"]
+    plant_cmd = [str(bin_dir / "plant_sim"), *ros, "--params-file", str(config / "plant_sim.yaml"),
+                 "-p", f"plant_sim:scenario:={SCENARIO}", "-p", "plant_sim:rate:=1.0",
+                 "-p", f"plant_sim:duration_s:={window_s + 60.0}"]
+    stack_cmd = [str(bin_dir / "ems_stack"), *ros]
+    for node in ("speed_planner", "velocity_predictor", "energy_planner", "ems"):
+        stack_cmd += ["--params-file", str(config / f"{node}.yaml")]
+    procs: list[subprocess.Popen[bytes]] = []
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    rclpy.init(args=[])
+    try:
+        probe = rclpy.create_node("footprint_probe")
+        executor = SingleThreadedExecutor()
+        executor.add_node(probe)
+        first: list[float] = []
+        msgtype, _qos = topics.GRAPH[topics.TOPIC_SETPOINT]
+        probe.create_subscription(topics.message_class(msgtype), topics.TOPIC_SETPOINT,
+                                  lambda _msg: first.append(time.monotonic()), topics.QOS_STATE)
+        with tempfile.TemporaryDirectory(prefix="bench_footprint_") as tmp:
+            logs = [open(Path(tmp) / name, "wb") for name in ("plant_sim.log", "ems_stack.log")]  # noqa: SIM115
+            procs.append(subprocess.Popen(plant_cmd, stdout=logs[0], stderr=subprocess.STDOUT, env=env))
+            end = time.monotonic() + 5.0  # plant_sim up and re-sending step 0's inputs (not a sync: it waits)
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.1)
+            started = time.monotonic()
+            stack = subprocess.Popen(stack_cmd, stdout=logs[1], stderr=subprocess.STDOUT, env=env)
+            procs.append(stack)
+            while not first and time.monotonic() < started + FIRST_SETPOINT_TIMEOUT_S and stack.poll() is None:
+                executor.spin_once(timeout_sec=0.02)
+            if not first:
+                raise RuntimeError(f"no setpoint within {FIRST_SETPOINT_TIMEOUT_S} s: "
+                                   f"{(Path(tmp) / 'ems_stack.log').read_text(errors='replace')[-1500:]}")
+            cpu0, wall0 = process_cpu_s(stack.pid), time.monotonic()
+            while time.monotonic() < wall0 + window_s:
+                executor.spin_once(timeout_sec=0.1)
+            cpu1, wall1 = process_cpu_s(stack.pid), time.monotonic()
+            peak_mb = math.nan
+            for line in Path(f"/proc/{stack.pid}/status").read_text().splitlines():
+                if line.startswith("VmHWM:"):
+                    peak_mb = int(line.split()[1]) / 1024.0
+            setpoints = len(first)
+            for log in logs:
+                log.close()
+    finally:
+        for proc in reversed(procs):
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+        try_shutdown()
+        lock.close()
+    return {
+        "single_process_rss_mb": peak_mb, "cpu_pct_1x": 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
+        "first_setpoint_s": first[0] - started, "window_s": wall1 - wall0, "setpoints_in_window": setpoints,
+        "scenario": SCENARIO, "predictor": "cnn_lstm (config default)", "targets": FOOTPRINT_TARGETS,
+        "definition": "ems_stack (4 nodes, 1 process) beside plant_sim at x1: peak RSS (VmHWM), CPU % of one core "
+                      "after the first setpoint, start of the process to the first setpoint at a probe",
+        "machine_load_1min": os.getloadavg()[0],
+    }

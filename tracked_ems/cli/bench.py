@@ -21,8 +21,9 @@ SECTIONS = {
     "mpc_route": ("ems", "bench_mpc_route"),
     "bags": ("bags", "run"),
     "graph": ("graph", "run"),
+    "footprint": ("graph", "footprint"),
 }
-TAKES_QUICK = {"planner", "forecast", "mpc", "mpc_route", "bags", "graph"}
+TAKES_QUICK = {"planner", "forecast", "mpc", "mpc_route", "bags", "graph", "footprint"}
 
 
 def register(subparsers: Any) -> None:

@@ -53,6 +53,7 @@ from tracked_ems.ems.supervisor import (
     shift_forecast_mps,
 )
 from tracked_ems.errors import InputError
+from tracked_ems.model.genset import GensetSetpoint
 from tracked_ems.model.powertrain import Powertrain
 from tracked_ems.planning.resample import planned_speeds_mps
 from tracked_ems.planning.speed_planner import SpeedProfile
@@ -235,6 +236,16 @@ class EmsController:
             power = float(self.powertrain.genset.electric_power_w(sp.engine_speed_rpm, sp.generator_torque_nm))
         decision, power = self._inside_envelope(decision, power, t_s)
         return ControllerOutput(decision, p_req, power, over)
+
+    def safe_idle(self, t_s: float, reason: str) -> ControllerOutput:
+        """The setpoint an EMS sends before it goes silent (deactivated): SAFE_IDLE with generator
+        torque 0 (the genset stops delivering; the battery carries the demand) and the engine towards
+        idle, as far as the envelope's rate limit allows from the last command (the vehicle's own
+        genset control takes it to idle)."""
+        idle = GensetSetpoint(self.powertrain.params.limits.engine_speed_min_rpm, 0.0)
+        decision, power = self._inside_envelope(Decision(idle, Mode.SAFE_IDLE, float("nan"), reason=reason), 0.0, t_s)
+        self.supervisor.commanded(decision, t_s)
+        return ControllerOutput(decision, np.zeros(0), power, False)
 
     def _inside_envelope(self, decision: Decision, power_w: float, t_s: float) -> tuple[Decision, float]:
         """The one place setpoints leave the EMS: clamped into the genset's envelope, rate-limited

@@ -153,7 +153,7 @@ class Supervisor:
         """The setpoint for HOLD (the last safe one, idle if none) or SAFE_IDLE (a ramp towards idle)."""
         if directive.mode == Mode.HOLD:
             held = self.last_safe if self.last_safe is not None else self.idle
-            return self._commanded(Decision(held, Mode.HOLD, float("nan"), reason=directive.reason), now_s)
+            return self.commanded(Decision(held, Mode.HOLD, float("nan"), reason=directive.reason), now_s)
         if directive.mode != Mode.SAFE_IDLE:
             raise InputError(f"command_without_controller: mode {directive.mode.name} needs a controller")
         start = self.last_command if self.last_command is not None else self.idle
@@ -163,7 +163,7 @@ class Supervisor:
         torque = ramp_towards(start.generator_torque_nm, 0.0, self.params.idle_torque_ramp_nm_per_s * elapsed)
         speed = ramp_towards(start.engine_speed_rpm, self.idle.engine_speed_rpm, self.engine_rate_rpm_per_s * elapsed)
         decision = Decision(GensetSetpoint(speed, torque), Mode.SAFE_IDLE, float("nan"), reason=directive.reason)
-        return self._commanded(decision, now_s)
+        return self.commanded(decision, now_s)
 
     def accept(self, decision: Decision, now_s: float) -> tuple[Decision, bool]:
         """A controller's decision as commanded: (decision, over_budget). An MPC solve over the
@@ -174,7 +174,7 @@ class Supervisor:
             note = f"solve {decision.solve_time_s * 1e3:.0f} ms over the {budget_ms:.0f} ms budget"
             decision = replace(decision, mode=Mode.BEST_EFFORT, reason=note)
         self.last_safe = decision.setpoint
-        return self._commanded(decision, now_s), over
+        return self.commanded(decision, now_s), over
 
     def replace_last(self, made: GensetSetpoint, commanded: GensetSetpoint) -> None:
         """The setpoint ``made`` was commanded as ``commanded`` (clamped into the envelope): hold and
@@ -184,6 +184,7 @@ class Supervisor:
         if self.last_safe == made:
             self.last_safe = commanded
 
-    def _commanded(self, decision: Decision, now_s: float) -> Decision:
+    def commanded(self, decision: Decision, now_s: float) -> Decision:
+        """``decision`` was sent at ``now_s`` (the next hold or idle ramp starts from it)."""
         self.last_command, self.last_command_t_s = decision.setpoint, now_s
         return decision

@@ -60,6 +60,8 @@ class HeadlessGraph:
         try:
             self.nodes = [type(f"Headless{cls.__name__}", (cls,), {"publish": capture, "headless": True})() for cls in
                           (SpeedPlannerNode, VelocityPredictorNode, EmsNode)]  # fmt: skip
+            for node in self.nodes:
+                node.start()
         except ParameterException as exc:  # a --set value out of range or of the wrong type
             try_shutdown()
             raise InputError(str(exc)) from None

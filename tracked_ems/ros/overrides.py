@@ -10,7 +10,8 @@ an integer none); else prints ``launch_graph: --set ...: what is wrong`` and exi
 itself still checks the range and the dataclass's own rules at start (exit 2, the launcher names
 it). What each node declares: its file's sections in ``config.PARAMETER_FILES`` (section ``x`` ->
 parameters ``x.<field>``), the types of the configured values, plus the node base's ``stamps.*``
-(tracked_ems.streams.StampPolicy) and rclpy's ``use_sim_time`` and ``start_type_description_service``.
+(tracked_ems.streams.StampPolicy), the managed nodes' ``autostart``
+(tracked_ems.ros.parameters.LifecycleParams) and rclpy's ``use_sim_time`` and ``start_type_description_service``.
 """
 
 from __future__ import annotations
@@ -26,16 +27,21 @@ import yaml
 from tracked_ems.errors import InputError
 
 LAUNCHED_NODES = ("plant_sim", "speed_planner", "velocity_predictor", "energy_planner", "ems")
+MANAGED_NODES = ("speed_planner", "velocity_predictor", "energy_planner", "ems")  # lifecycle: configured in order
 
 
 def declared_parameters(node: str) -> dict[str, Any]:
     """``{parameter name: configured value}`` of a launched node (the value gives the ROS type)."""
     from tracked_ems.config import PARAMETER_FILES, load_params
+    from tracked_ems.ros.parameters import LifecycleParams
     from tracked_ems.streams import StampPolicy
 
     out: dict[str, Any] = {"use_sim_time": False, "start_type_description_service": True}  # rclpy's own
     stamps = StampPolicy()  # every GraphNode's own group (ros.node)
     out.update({f"stamps.{f.name}": getattr(stamps, f.name) for f in fields(StampPolicy)})
+    if node in MANAGED_NODES:  # the lifecycle nodes' own group (ros.node)
+        lifecycle = LifecycleParams()
+        out.update({f.name: getattr(lifecycle, f.name) for f in fields(LifecycleParams)})
     for section, target in PARAMETER_FILES[node].items():
         module, _, name = target.partition(":")
         cls = getattr(importlib.import_module(module), name)

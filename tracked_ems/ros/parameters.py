@@ -56,6 +56,15 @@ class NodeTiming:
 
 
 @dataclass(frozen=True)
+class LifecycleParams:
+    """The lifecycle of a managed node (speed planner, predictor, energy planner, EMS); set with -p."""
+
+    autostart: bool = param(True, unit="", read_only=True,
+                            description="configure and activate at start; false: stay unconfigured until a "
+                                        "lifecycle manager calls change_state (scripts/launch_graph.sh, nav2's)")
+
+
+@dataclass(frozen=True)
 class PlantSimParams:
     """The plant-simulator node (``config/plant_sim.yaml``)."""
 

@@ -100,6 +100,8 @@ LATCHED_TOPICS: frozenset[str] = frozenset(
 
 # ROS infrastructure topics every node has; auto-discovery leaves them out.
 INFRASTRUCTURE_TOPICS: tuple[str, ...] = ("/rosout", "/parameter_events")
+# Every managed (lifecycle) node's ``/<node>/transition_event``: left out of recordings too.
+LIFECYCLE_EVENT_SUFFIX = "/transition_event"
 
 
 def qos_of(topic: str) -> QoSProfile:

@@ -20,6 +20,7 @@ def planner_node():
 
     rclpy.init(args=[])
     node = SpeedPlannerNode()
+    node.start()
     try:
         yield node
     finally:

@@ -36,7 +36,7 @@ from tracked_ems.bags.recorder import BagWriter
 from tracked_ems.bags.typestore import typestore
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import RECORDER_SPECS, BagRecorderParams
-from tracked_ems.ros.topics import GRAPH_TOPICS, LATCHED_TOPICS, message_class
+from tracked_ems.ros.topics import GRAPH_TOPICS, LATCHED_TOPICS, LIFECYCLE_EVENT_SUFFIX, message_class
 
 INFINITE_NS = 2**63 - 1
 INFINITE_BAG_TIME = QosTime(2147483647, 4294967295)  # how rosbag2 writes an infinite duration
@@ -131,7 +131,7 @@ class BagRecorderNode(GraphNode):
 
     def _update_topics(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.skipped or len(types) != 1:
+            if topic in self.skipped or len(types) != 1 or topic.endswith(LIFECYCLE_EVENT_SUFFIX):
                 continue
             if not (topic in self.wanted if self.wanted is not None else topic not in self.exclude):
                 continue

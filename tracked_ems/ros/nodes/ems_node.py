@@ -50,8 +50,12 @@ TOL = convert.STAMP_TOLERANCE_S
 
 
 class EmsNode(GraphNode):
+    managed = True
+
     def __init__(self) -> None:
         super().__init__("ems")
+
+    def configure(self) -> None:
         self.powertrain = load_powertrain()
         self.mpc_params = self.parameters(MpcParams, load_mpc_params(), prefix="mpc.")
         self.rule_params = self.parameters(RuleParams, load_params(RuleParams, "ems", section="rule"), prefix="rule.")
@@ -69,8 +73,8 @@ class EmsNode(GraphNode):
         self.forecast_error = ""
         self.last: tuple[float, GensetSetpoint, EmsDecision] | None = None
         self.due_since: float | None = None
-        self.set_pub = self.create_publisher(GensetSetpoint, topics.TOPIC_SETPOINT, topics.QOS_COMMAND)
-        self.dec_pub = self.create_publisher(EmsDecision, topics.TOPIC_DECISION, topics.QOS_COMMAND)
+        self.set_pub = self.publisher(topics.TOPIC_SETPOINT)
+        self.dec_pub = self.publisher(topics.TOPIC_DECISION)
         q_state, q_cmd = topics.QOS_STATE, topics.QOS_COMMAND
         limits = PlausibilityLimits.from_powertrain(self.powertrain, V_MAX_MPS)
         soc = SocTracker(limits)
@@ -91,6 +95,18 @@ class EmsNode(GraphNode):
                        on_liveliness=self.plans.on_liveliness)
         self.wall_timer(WATCHDOG_PERIOD_S, self.watchdog)
         self.set_status(DiagnosticStatus.WARN, "waiting for inputs")
+
+    def deactivating(self) -> None:
+        """The last word before silence: a SAFE_IDLE setpoint (generator torque 0, the engine towards
+        idle at its allowed rate), stamped now, after the last decision."""
+        now = self.clock_s() or 0.0
+        t_s = max(now, self.last[0] + self.dt) if self.last is not None else now
+        out = self.controller.safe_idle(t_s, "EMS deactivated: safe idle, no setpoints until it is activated again")
+        setpoint = convert.setpoint_msg(out.decision, t_s, out.genset_power_w)
+        self.publish(self.set_pub, setpoint)
+        self.last, self.due_since = None, None
+        self.count("decisions.safe_idle")
+        self.set_status(DiagnosticStatus.WARN, "inactive: sent a final safe-idle setpoint")
 
     def strategies(self) -> tuple[Mpc, PowerFollowingRule]:
         """The MPC and its fallback rule from the current parameters."""
@@ -159,9 +175,13 @@ class EmsNode(GraphNode):
         wall = time.monotonic()
         if self.due_since is None:
             self.due_since = wall
-        wait = self.timing.input_wait_s if self.forecast is not None else self.timing.startup_wait_s
-        if wall - self.due_since > wait:
-            self.decide(now)
+        f = self.forecast
+        every_state = all(s is not None for s in (self.odom, self.battery, self.genset))  # false only at start
+        wait = self.timing.input_wait_s if f is not None and every_state else self.timing.startup_wait_s
+        if wall - self.due_since > wait:  # at the instant of a forecast still undecided (a state sample of
+            # that instant did not come: battery at 1-2 Hz), else now; setpoints stay one period apart
+            fresh = f is not None and (self.last is None or f.t_s > self.last[0] + 0.5 * self.dt)
+            self.decide(f.t_s if fresh and f is not None else now)
 
     def decide(self, t_s: float) -> None:
         f = self.forecast

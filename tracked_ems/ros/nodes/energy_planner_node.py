@@ -40,8 +40,12 @@ TOL = convert.STAMP_TOLERANCE_S
 
 
 class EnergyPlannerNode(GraphNode):
+    managed = True
+
     def __init__(self) -> None:
         super().__init__("energy_planner")
+
+    def configure(self) -> None:
         self.powertrain = load_powertrain()
         self.params = self.parameters(ChargePlanParams, load_charge_plan_params(), prefix="charge_plan.")
         self.timing = self.parameters(NodeTiming, load_params(NodeTiming, "energy_planner", section="node"),

@@ -40,8 +40,12 @@ from tracked_ems_msgs.msg import SpeedProfile as SpeedProfileMsg
 
 
 class SpeedPlannerNode(GraphNode):
+    managed = True
+
     def __init__(self) -> None:
         super().__init__("speed_planner")
+
+    def configure(self) -> None:
         self.params = self.parameters(PlannerParams, load_planner_params())
         self.path: convert.PathSample | None = None
         self.attributes: convert.PathAttributes | None = None

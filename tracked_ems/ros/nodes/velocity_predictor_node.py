@@ -39,8 +39,12 @@ TORCH_THREADS = 1
 
 
 class VelocityPredictorNode(GraphNode):
+    managed = True
+
     def __init__(self) -> None:
         super().__init__("velocity_predictor")
+
+    def configure(self) -> None:
         self.params = self.parameters(PredictorParams, load_predictor_params())
         self.timing = self.parameters(NodeTiming, load_node_timing("velocity_predictor"), prefix="node.")
         self.predictor: Predictor = self._load()
