@@ -6,8 +6,10 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from tracked_ems.prediction.cnn_lstm import CnnLstmConfig, CnnLstmPredictor  # noqa: E402
+from tracked_ems.prediction.cnn_lstm_numpy import CnnLstmNumpyPredictor  # noqa: E402
 from tracked_ems.prediction.metrics import rmse_mps  # noqa: E402
 from tracked_ems.prediction.params import PredictorParams  # noqa: E402
+from tracked_ems.prediction.registry import load_predictor  # noqa: E402
 from tracked_ems.prediction.windows import Windows  # noqa: E402
 
 PARAMS = PredictorParams()
@@ -63,10 +65,11 @@ def test_fit_learns_the_lag_and_round_trips(tmp_path: Path) -> None:
     assert model.validation_rmse_mps < 0.5 * plan_rmse
     model.save(tmp_path / "cnn_lstm.pt")
     loaded = CnnLstmPredictor.load(tmp_path / "cnn_lstm.pt", PARAMS)
-    np.testing.assert_allclose(
-        loaded.predict_batch(validation.history_mps, validation.plan_mps),
-        model.predict_batch(validation.history_mps, validation.plan_mps),
-    )
+    expected = model.predict_batch(validation.history_mps, validation.plan_mps)
+    np.testing.assert_allclose(loaded.predict_batch(validation.history_mps, validation.plan_mps), expected)
+    runtime = load_predictor("cnn_lstm", PARAMS, tmp_path)  # the .npz save wrote, in numpy
+    assert isinstance(runtime, CnnLstmNumpyPredictor)
+    assert np.max(np.abs(runtime.predict_batch(validation.history_mps, validation.plan_mps) - expected)) < 1e-6
 
 
 def test_load_rejects_other_window_shape(tmp_path: Path) -> None:

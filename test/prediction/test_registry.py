@@ -9,8 +9,6 @@ SHIPPED_MAX_BYTES = 1_000_000
 
 @pytest.mark.parametrize("name", PREDICTOR_NAMES)
 def test_every_predictor_loads_ready_to_use(name: str) -> None:
-    if name == "cnn_lstm":
-        pytest.importorskip("torch")
     model = load_predictor(name)
     assert model.name == name
     out = model.predict([2.0, 2.5, 3.0], [3.5, 4.0, 4.5, 5.0, 5.5])

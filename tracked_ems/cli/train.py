@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from tracked_ems.cli.common import write_json
     from tracked_ems.experiments.dataset import DatasetParams, build_dataset
     from tracked_ems.experiments.training import TrainParams, train_predictors
-    from tracked_ems.prediction.cnn_lstm import CnnLstmConfig
+    from tracked_ems.prediction.cnn_lstm_numpy import CnnLstmConfig
     from tracked_ems.prediction.params import load_predictor_params
 
     if args.workers < 1:

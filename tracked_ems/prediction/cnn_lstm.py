@@ -1,4 +1,4 @@
-"""CNN-LSTM predictor (paper §II.B, Fig. 3): planned and historical speed in, H_p speeds out.
+"""CNN-LSTM predictor (paper §II.B, Fig. 3) in torch, for training: planned and historical speed in, H_p speeds out.
 
 The input is one sequence over the past H_h samples and the next H_p steps with four
 channels: the history (held at the current speed over the future), the plan (held at
@@ -6,6 +6,9 @@ the current speed over the past), a future-step flag, and the current speed leve
 Speeds are relative to the current speed and scaled. Two 1-D convolutions extract local
 features, an LSTM reads the sequence, a linear layer gives a correction to the plan for
 each of the H_p steps; the forecast is plan + correction, bounded by eq. (18).
+
+Only training needs torch: :meth:`CnnLstmPredictor.save` also writes the weights as .npz,
+which ``cnn_lstm_numpy`` (what ``load_predictor`` returns) runs without torch.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -23,25 +26,26 @@ from torch import nn
 
 from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import FloatArray, Predictor
+from tracked_ems.prediction.cnn_lstm_numpy import (
+    N_CHANNELS,
+    CnnLstmConfig,
+    cnn_lstm_inputs,
+    read_cnn_lstm_meta,
+)
 from tracked_ems.prediction.params import PredictorParams
 from tracked_ems.prediction.windows import Windows
 
-N_CHANNELS = 4
 
-
-@dataclass(frozen=True)
-class CnnLstmConfig:
-    """Architecture and training settings (saved beside the weights)."""
-
-    conv_channels: int = 16
-    kernel_size: int = 3
-    lstm_hidden: int = 32
-    learning_rate: float = 3e-3
-    weight_decay: float = 1e-5
-    batch_size: int = 256
-    max_epochs: int = 80
-    patience_epochs: int = 10
-    seed: int = 0
+def export_npz(pt_path: Path) -> Path:
+    """The state_dict in ``pt_path`` written beside it as .npz (each tensor by its name), for
+    the torch-free predictor; returns the .npz path."""
+    try:
+        state = torch.load(pt_path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise InputError(f"{pt_path}: cnn_lstm weights not found") from None
+    npz_path = pt_path.with_suffix(".npz")
+    np.savez(npz_path, **{name: tensor.numpy() for name, tensor in state.items()})
+    return npz_path
 
 
 class CnnLstmNet(nn.Module):
@@ -85,15 +89,7 @@ class CnnLstmPredictor(Predictor):
 
     def inputs(self, history_mps: FloatArray, plan_mps: FloatArray) -> FloatArray:
         """The (N, 4, H_h + H_p) input sequence (float32-ready) of validated windows."""
-        n, h, p = history_mps.shape[0], history_mps.shape[1], plan_mps.shape[1]
-        v_now = history_mps[:, -1:]
-        x = np.zeros((n, N_CHANNELS, h + p))
-        x[:, 0, :h] = history_mps - v_now
-        x[:, 1, h:] = plan_mps - v_now
-        x[:, :2] /= self.delta_scale_mps
-        x[:, 2, h:] = 1.0
-        x[:, 3, :] = v_now / self.params.v_max_mps
-        return x
+        return cnn_lstm_inputs(history_mps, plan_mps, self.delta_scale_mps, self.params.v_max_mps)
 
     def _predict_batch(self, history_mps: FloatArray, plan_mps: FloatArray | None) -> FloatArray:
         if plan_mps is None:
@@ -168,8 +164,10 @@ class CnnLstmPredictor(Predictor):
         return int(sum(p.numel() for p in self.net.parameters()))
 
     def save(self, path: Path) -> None:
-        """``path`` (.pt): the state_dict; beside it (.json): shape, normalisation, hyper-parameters."""
+        """``path`` (.pt): the state_dict; beside it the same as .npz (what runs without torch)
+        and .json: shape, normalisation, hyper-parameters."""
         torch.save(self.net.state_dict(), path)
+        export_npz(path)
         meta = {
             "model": self.name,
             "history_steps": self.history_steps,
@@ -187,15 +185,7 @@ class CnnLstmPredictor(Predictor):
     @classmethod
     def load(cls, path: Path, params: PredictorParams) -> CnnLstmPredictor:
         """A predictor from the files written by :meth:`save`; the window shape must match ``params``."""
-        try:
-            meta = json.loads(path.with_suffix(".json").read_text())
-        except FileNotFoundError:
-            raise InputError(f"{path.with_suffix('.json')}: cnn_lstm metadata not found") from None
-        for key in ("history_steps", "horizon_steps", "dt_s", "v_max_mps"):
-            if meta[key] != getattr(params, key):
-                raise InputError(
-                    f"{path}: trained with {key}={meta[key]}, params have {getattr(params, key)}"
-                )
+        meta = read_cnn_lstm_meta(path, params)
         model = cls(params, CnnLstmConfig(**meta["config"]))
         try:
             state = torch.load(path, map_location="cpu", weights_only=True)

@@ -7,14 +7,17 @@ from pathlib import Path
 
 from tracked_ems.errors import InputError
 from tracked_ems.prediction.base import Predictor
+from tracked_ems.prediction.cnn_lstm_numpy import CnnLstmNumpyPredictor
 from tracked_ems.prediction.exponential import ExponentialPredictor, PersistencePredictor
 from tracked_ems.prediction.markov import MarkovPredictor
 from tracked_ems.prediction.mlp import MlpPredictor
 from tracked_ems.prediction.params import PREDICTOR_NAMES, PredictorParams, load_predictor_params
 from tracked_ems.prediction.planned import PlannedPredictor
 
-# File names inside a weights folder (the shipped one is tracked_ems/data/predictors).
-WEIGHT_FILES = {"markov": "markov.npz", "mlp": "mlp.json", "cnn_lstm": "cnn_lstm.pt"}
+# File names inside a weights folder (the shipped one is tracked_ems/data/predictors); cnn_lstm
+# has its .json beside, and the torch .pt training wrote it from (TORCH_WEIGHT_FILE).
+WEIGHT_FILES = {"markov": "markov.npz", "mlp": "mlp.json", "cnn_lstm": "cnn_lstm.npz"}
+TORCH_WEIGHT_FILE = "cnn_lstm.pt"
 TRAINED = tuple(WEIGHT_FILES)
 
 
@@ -29,7 +32,7 @@ def weights_dir(params: PredictorParams) -> Path:
 
 
 def new_predictor(name: str, params: PredictorParams) -> Predictor:
-    """An untrained predictor (to ``fit``); ``cnn_lstm`` imports torch."""
+    """An untrained predictor (to ``fit``); ``cnn_lstm`` is the torch one (imports torch)."""
     if name == "exponential":
         return ExponentialPredictor(params)
     if name == "persistence":
@@ -51,7 +54,8 @@ def load_predictor(
     name: str, params: PredictorParams | None = None, directory: Path | None = None
 ) -> Predictor:
     """Predictor ``name`` ready to predict: trained ones load their files from ``directory``
-    (default: ``params.weights_dir``, else the shipped weights).
+    (default: ``params.weights_dir``, else the shipped weights). ``cnn_lstm`` is the numpy
+    forward pass: no torch at run time.
     ``params`` default: config/velocity_predictor.yaml.
     """
     p = params if params is not None else load_predictor_params()
@@ -63,6 +67,4 @@ def load_predictor(
         return MarkovPredictor.load(path, p)
     if name == "mlp":
         return MlpPredictor.load(path, p)
-    from tracked_ems.prediction.cnn_lstm import CnnLstmPredictor
-
-    return CnnLstmPredictor.load(path, p)
+    return CnnLstmNumpyPredictor.load(path, p)
