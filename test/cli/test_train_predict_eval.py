@@ -8,8 +8,6 @@ import pytest
 
 from tracked_ems.cli import main
 
-pytest.importorskip("torch")
-
 
 def write_loop(path: Path, radius_m: float = 70.0, n: int = 100) -> Path:
     phi = 2.0 * np.pi * np.arange(n) / n

@@ -14,8 +14,6 @@ from tracked_ems.prediction.registry import load_predictor, shipped_weights_dir
 
 @pytest.mark.parametrize("name", PREDICTOR_NAMES)
 def test_shipped_weights_reproduce_the_recorded_validation_rmse(name: str) -> None:
-    if name == "cnn_lstm":
-        pytest.importorskip("torch")
     sample, recorded = load_sample(shipped_weights_dir())
     model = load_predictor(name)
     predicted = model.predict_batch(sample.history_mps, sample.plan_mps)
@@ -29,7 +27,6 @@ SHARED = Path(__file__).resolve().parents[3] / "shared" / "data"
 @pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/data not present")
 def test_shipped_cnn_lstm_still_fits_freshly_driven_validation_paths(tmp_path: Path) -> None:
     """Drift guard: if the planner or driver changed how vehicles move, retrain (tracked-ems train)."""
-    pytest.importorskip("torch")
     params, dataset = load_predictor_params(), DatasetParams()
     files = [path_file(name) for name in dataset.validation_paths]
     windows = cached_drive_windows(

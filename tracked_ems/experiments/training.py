@@ -1,7 +1,8 @@
 """Train the learned predictors (markov, mlp, cnn_lstm) on the data set and write their files.
 
-The output folder gets ``markov.npz``, ``mlp.json``, ``cnn_lstm.pt`` + ``cnn_lstm.json``
-(the files ``load_predictor`` reads), ``validation_sample.npz`` (a few hundred validation
+The output folder gets ``markov.npz``, ``mlp.json``, ``cnn_lstm.npz`` + ``cnn_lstm.json``
+(the files ``load_predictor`` reads), ``cnn_lstm.pt`` (the torch state_dict the .npz is
+exported from), ``validation_sample.npz`` (a few hundred validation
 windows with the RMSE each model scored on them, so a test can check the files reproduce
 it without rebuilding the data) and ``training.json`` (sizes, wall times, validation scores).
 """
@@ -23,7 +24,7 @@ from tracked_ems.prediction.markov import MarkovPredictor
 from tracked_ems.prediction.metrics import score
 from tracked_ems.prediction.mlp import MlpPredictor
 from tracked_ems.prediction.params import PREDICTOR_NAMES, PredictorParams
-from tracked_ems.prediction.registry import WEIGHT_FILES, new_predictor
+from tracked_ems.prediction.registry import TORCH_WEIGHT_FILE, WEIGHT_FILES, load_predictor, new_predictor
 from tracked_ems.prediction.windows import Windows, concat_windows
 
 SAMPLE_FILE = "validation_sample.npz"
@@ -99,10 +100,12 @@ def train_predictors(
     cnn.fit(data.train, validation, progress=epoch_progress)
     walls["cnn_lstm"] = time.perf_counter() - started
     cnn.training_wall_s = walls["cnn_lstm"]
-    cnn.save(out_dir / WEIGHT_FILES["cnn_lstm"])
+    cnn.save(out_dir / TORCH_WEIGHT_FILE)  # and WEIGHT_FILES["cnn_lstm"], its .npz export
     say(f"cnn_lstm: {walls['cnn_lstm']:.1f} s, {cnn.n_parameters()} parameters")
 
-    trained: dict[str, Predictor] = {"markov": markov, "mlp": mlp, "cnn_lstm": cnn}
+    # scored as it runs onboard: the numpy forward pass on the exported .npz
+    runtime_cnn = load_predictor("cnn_lstm", params, out_dir)
+    trained: dict[str, Predictor] = {"markov": markov, "mlp": mlp, "cnn_lstm": runtime_cnn}
     models = {name: trained.get(name) or new_predictor(name, params) for name in PREDICTOR_NAMES}
     sample = validation_sample(validation, SAMPLE_WINDOWS, tp.sample_seed)
     save_windows(out_dir / SAMPLE_FILE, sample)

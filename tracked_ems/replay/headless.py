@@ -11,7 +11,6 @@ every node sees a message before the reactions to it.
 from __future__ import annotations
 
 import os
-import sys
 from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -71,9 +70,6 @@ class HeadlessGraph:
         except InputError:
             try_shutdown()
             raise
-        torch = sys.modules.get("torch")
-        if torch is not None:  # one small forward pass per step: extra threads only contend (2 cores)
-            torch.set_num_threads(1)
         self.routes: dict[str, list[Callable[[Any], None]]] = {}
         for node in self.nodes:
             for sub in node.subscriptions:

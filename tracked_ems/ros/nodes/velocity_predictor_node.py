@@ -35,7 +35,6 @@ from tracked_ems.ros.parameters import (
 from tracked_ems_msgs.msg import SpeedProfile, VelocityForecast
 
 WATCHDOG_PERIOD_S = 0.02
-TORCH_THREADS = 1
 
 
 class VelocityPredictorNode(GraphNode):
@@ -59,10 +58,7 @@ class VelocityPredictorNode(GraphNode):
                       f"{self.params.horizon_steps}, dt {self.params.dt_s} s")
 
     def _load(self) -> Predictor:
-        predictor = load_predictor(self.params.predictor, self.params)
-        if "torch" in sys.modules:  # one sample per second: a thread pool only adds wake-up jitter
-            sys.modules["torch"].set_num_threads(TORCH_THREADS)
-        return predictor
+        return load_predictor(self.params.predictor, self.params)  # cnn_lstm runs in numpy: no torch
 
     def apply_parameters(self, group: DataclassParameters[Any]) -> None:
         if group.cls is PredictorParams:
