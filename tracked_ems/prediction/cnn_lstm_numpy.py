@@ -2,9 +2,12 @@
 
 Hand-written because no library runs a torch LSTM in plain numpy at this size without
 pulling a runtime (torch itself, onnxruntime, tflite): the onboard process stays small
-and starts fast. The network is tiny (7.6 k parameters, a 15-step sequence), so the
-forward pass is a few matrix products; it is vectorised over the batch so batch
-evaluation is as fast as the single forecast the node makes once per second.
+and starts fast (no torch import). The network is tiny (7.6 k parameters, a 15-step
+sequence), so the forward pass is a few matrix products and one loop over the time steps,
+vectorised over the batch. In float64: within 1e-6 m/s of torch's float32 forecast (torch's
+own rounding); one forecast is faster than torch's, a batch a few times slower (float64
+exp/tanh on AVX2 against torch's float32 kernels; float32 here would halve it but leave
+less than 1e-6 of margin).
 
 This module is also the one home of what the torch trainer (``cnn_lstm.py``) shares with
 it: the architecture settings, the input sequence and the metadata file's checks. The
@@ -25,6 +28,10 @@ from tracked_ems.prediction.base import FloatArray, Predictor
 from tracked_ems.prediction.params import PredictorParams
 
 N_CHANNELS = 4
+# Rows per block of a batch: each product stays below OpenBLAS's threading threshold (a (B, 32) x
+# (32, 128) product threads from B = 64), which at 4000 windows on 2 busy cores was 2-3x slower
+# than one thread; in blocks of 32 it is as fast as OPENBLAS_NUM_THREADS=1 however BLAS is set.
+ROWS_PER_BLOCK = 32
 # state_dict names of CnnLstmNet (cnn_lstm.py): conv.0 and conv.2 are the two Conv1d layers.
 WEIGHT_NAMES = (
     "conv.0.weight", "conv.0.bias", "conv.2.weight", "conv.2.bias",
@@ -125,7 +132,14 @@ class CnnLstmForward:
         return out
 
     def forward(self, x: FloatArray) -> FloatArray:
-        """(B, channels, length) -> (B, H_p) scaled corrections to the plan."""
+        """(B, channels, length) -> (B, H_p) scaled corrections to the plan, in blocks of rows."""
+        if x.shape[0] <= ROWS_PER_BLOCK:
+            return self._forward_block(x)
+        return np.concatenate(
+            [self._forward_block(x[i : i + ROWS_PER_BLOCK]) for i in range(0, x.shape[0], ROWS_PER_BLOCK)]
+        )
+
+    def _forward_block(self, x: FloatArray) -> FloatArray:
         features = x.transpose(0, 2, 1)
         for taps, bias in self.conv:
             features = self._conv_relu(features, taps, bias)
