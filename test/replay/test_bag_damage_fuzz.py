@@ -181,7 +181,7 @@ def test_damaged_bags_as_processes_print_no_traceback(short_bag: Path, tmp_path:
             [TRACKED_EMS, "replay", str(bag), "--compare", "--json", str(tmp_path / f"{name}.json")],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=process_env(), cwd=REPO_ROOT,
         )  # fmt: skip
-    deadline = time.monotonic() + HANG_S + 30.0  # the processes start torch: allow for the import
+    deadline = time.monotonic() + HANG_S + 30.0  # allow for the start-up of several processes on a busy machine
     for name, proc in procs.items():
         try:
             _, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
