@@ -21,3 +21,4 @@ plant_sim:
     frame_id: map
     output_dir: ""
     diagnostics_period_s: 1.0
+    setpoint_source_node: ems

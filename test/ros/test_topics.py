@@ -36,3 +36,30 @@ def test_the_charge_plan_carries_a_liveliness_lease() -> None:
     qos = topics.qos_of(topics.TOPIC_CHARGE_PLAN)
     assert qos.liveliness == LivelinessPolicy.AUTOMATIC
     assert qos.liveliness_lease_duration.nanoseconds == int(topics.CHARGE_PLAN_LEASE_S * 1e9)
+
+
+def test_the_setpoint_offers_a_deadline_and_a_lease_of_the_control_period() -> None:
+    from rclpy.qos import LivelinessPolicy
+
+    qos = topics.qos_setpoint(0.5)
+    assert qos.deadline.nanoseconds == int(topics.SETPOINT_DEADLINE_PERIODS * 0.5e9)
+    assert qos.liveliness == LivelinessPolicy.AUTOMATIC
+    assert qos.liveliness_lease_duration.nanoseconds == int(topics.SETPOINT_LEASE_PERIODS * 0.5e9)
+    assert topics.qos_of(topics.TOPIC_SETPOINT) == topics.qos_setpoint(topics.DEFAULT_CONTROL_PERIOD_S)
+
+
+def test_every_setpoint_reader_matches_the_offered_deadline() -> None:
+    """A reader asking no deadline (recorder, listeners, replay probes) or the same one (plant_sim) matches;
+    one asking a shorter deadline than offered does not (DDS requested/offered). rcl only warns about a
+    reader's system-default liveliness (Fast DDS's default is automatic, infinite lease: it matches, as
+    the integration tests' listeners show)."""
+    from rclpy.qos import QoSCompatibility, QoSProfile, ReliabilityPolicy, qos_check_compatible
+
+    offered = topics.qos_setpoint(1.0)
+    readers = [topics.QOS_COMMAND, topics.qos_setpoint(1.0), topics.qos_setpoint(2.0),
+               QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), topics.qos_profile(1000)]
+    for reader in readers:
+        result, reason = qos_check_compatible(offered, reader)
+        assert result == QoSCompatibility.OK or (result == QoSCompatibility.WARNING and reason.count(";") == 1
+                                                 and "liveliness is automatic" in reason), reason
+    assert qos_check_compatible(offered, topics.qos_setpoint(0.5))[0] == QoSCompatibility.ERROR

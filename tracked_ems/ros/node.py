@@ -70,6 +70,7 @@ class GraphNode(Node):
         self._last_warned: dict[str, float] = {}
         self.status_level = DiagnosticStatus.OK
         self.status_message = "starting"
+        self.faults: dict[str, str] = {}  # key -> message: while any is set, the status is ERROR
         self._diag_pub = self.publisher(topics.TOPIC_DIAGNOSTICS)
         self._diag_timer = self.wall_timer(diagnostics_period_s, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -144,14 +145,16 @@ class GraphNode(Node):
             return False
         return True
 
-    def warn(self, key: str, message: str) -> None:
-        """A warning at most every WARN_THROTTLE_S per ``key``; every call is counted for /diagnostics."""
+    def warn(self, key: str, message: str, error: bool = False) -> None:
+        """A warning (``error``: an error) at most every WARN_THROTTLE_S per ``key``; every call is
+        counted for /diagnostics."""
         self.counters[f"warnings.{key}"] = self.counters.get(f"warnings.{key}", 0) + 1
         now = time.monotonic()
         if now - self._last_warned.get(key, -1e18) >= WARN_THROTTLE_S:
             self._last_warned[key] = now
             suppressed = self.counters[f"warnings.{key}"] - 1
-            self.log.warning(message + (f" ({suppressed} earlier)" if suppressed else ""))
+            log = self.log.error if error else self.log.warning
+            log(message + (f" ({suppressed} earlier)" if suppressed else ""))
 
     def bad_input(self, topic: str, exc: Exception) -> None:
         self.warn(f"input {topic}", f"ignoring bad message on {topic}: {exc}")
@@ -182,12 +185,22 @@ class GraphNode(Node):
         return self.create_publisher(topics.message_class(msgtype), topic, qos)
 
     def subscribe(self, cls: Any, topic: str, handler: Callable[..., None], qos: QoSProfile,
-                  on_liveliness: Callable[[Any], None] | None = None) -> Any:
+                  on_liveliness: Callable[[Any], None] | None = None,
+                  on_deadline: Callable[[Any], None] | None = None, with_info: bool = False) -> Any:
         """A subscription whose callback never raises (see ``guarded``); ``on_liveliness`` gets the
-        liveliness-changed events (a QoS with a lease: the publishers' alive count), guarded too."""
-        events = None if on_liveliness is None else SubscriptionEventCallbacks(
-            liveliness=self.guarded(on_liveliness, topic))
-        return self.create_subscription(cls, topic, self.guarded(handler, topic), qos, event_callbacks=events)
+        liveliness-changed events (a QoS with a lease: the publishers' alive count), ``on_deadline``
+        the requested-deadline-missed events (a QoS with a deadline), guarded too. ``with_info``: the
+        handler takes (message, message info) (rclpy passes the info to a two-argument callback)."""
+        events = None
+        if on_liveliness is not None or on_deadline is not None:
+            events = SubscriptionEventCallbacks(
+                liveliness=None if on_liveliness is None else self.guarded(on_liveliness, topic),
+                deadline=None if on_deadline is None else self.guarded(on_deadline, topic))
+        callback = guarded = self.guarded(handler, topic)
+        if with_info:
+            def callback(msg: Any, info: Any) -> None:
+                guarded(msg, info)
+        return self.create_subscription(cls, topic, callback, qos, event_callbacks=events)
 
     # ---------------------------------------------------------------- timers and diagnostics
     def wall_timer(self, period_s: float, callback: Callable[[], None]) -> Timer:
@@ -206,13 +219,22 @@ class GraphNode(Node):
         now = self.clock_s()
         refusing = [gate.status(now) for gate in self._gates.values() if gate.refusing(now)]
         if refusing:  # a stream whose every message is refused: the node is blind to it
-            level, message = DiagnosticStatus.ERROR, "; ".join(refusing)
-            self.warn("refusing", f"input refused for a while: {message}")
+            self.warn("refusing", f"input refused for a while: {'; '.join(refusing)}")
+        if refusing or self.faults:
+            level, message = DiagnosticStatus.ERROR, "; ".join([*self.faults.values(), *refusing])
         msg.status = [diagnostic_status(f"tracked_ems/{self.get_name()}", "tracked_ems", level, message, values)]
         self.publish(self._diag_pub, msg)
 
     def set_status(self, level: bytes, message: str) -> None:
         self.status_level, self.status_message = level, message
+
+    def set_fault(self, key: str, message: str | None) -> None:
+        """Raise (``message``) or clear (None) a fault: while one is raised, /diagnostics says ERROR and
+        the faults' messages, whatever ``set_status`` says."""
+        if message is None:
+            self.faults.pop(key, None)
+        else:
+            self.faults[key] = message
 
     # ---------------------------------------------------------------- life under run_node
     def spin(self, executor: Executor, stop: Sequence[int]) -> None:

@@ -98,11 +98,16 @@ class PlantSimParams:
                                             description="before step 0, wait until these nodes (the bag recorder) "
                                                         "subscribe to every topic plant_sim publishes, matched; "
                                                         "startup_wait_s at most")
+    setpoint_source_node: str = param("ems", unit="", read_only=True,
+                                      description="apply /ems/genset_setpoint only from this node's publisher "
+                                                  "(a name, or /namespace/name); others are ignored and counted")
 
     def __post_init__(self) -> None:
         check_ranges(self, "plant_sim")
         if not self.scenario:
             raise InputError("plant_sim.scenario is empty")
+        if not self.setpoint_source_node.strip("/"):
+            raise InputError("plant_sim.setpoint_source_node is empty")
         if self.horizon_steps == 1:
             raise InputError("plant_sim.horizon_steps must be 0 or >= 2, got 1")
 

@@ -13,9 +13,16 @@ Nodes, bag tools, replay, benchmarks and tests import these names. QoS per topic
   automatic liveliness of lease CHARGE_PLAN_LEASE_S: a reader learns within the lease that the
   energy planner is gone, also when it was killed (its publisher stays discovered for DDS's
   participant lease, ~20 s, after a SIGKILL). A reader that asks for no lease (the recorder) matches.
-- QOS_COMMAND (/planning/speed_profile, /ems/velocity_forecast, /ems/genset_setpoint,
-  /ems/decision): volatile, depth 10: every plan, forecast and setpoint arrives; an old one is
-  worthless to a late joiner.
+- QOS_COMMAND (/planning/speed_profile, /ems/velocity_forecast, /ems/decision): volatile, depth 10:
+  every plan, forecast and setpoint arrives; an old one is worthless to a late joiner.
+- QOS_SETPOINT (/ems/genset_setpoint; ``qos_setpoint(period)``, the EMS's control period): as
+  QOS_COMMAND, offering a deadline of SETPOINT_DEADLINE_PERIODS periods and automatic liveliness
+  with a lease of SETPOINT_LEASE_PERIODS periods, so a vehicle that requests them learns within
+  1.5 periods that setpoints stopped (README "Guarded setpoint path"). Both are wall time (DDS):
+  under sim time at --rate 10 setpoints come faster, fine; a plant_sim reader sees misses while the
+  lockstep pauses (start-up, a path being acknowledged, the end). A reader requesting no deadline and
+  no lease (the recorder, tests' listeners) matches; one requesting a shorter deadline or lease than
+  offered does not (DDS's requested/offered rule).
 - QOS_CLOCK (/clock): volatile, depth 1; matches rclpy's best-effort /clock reader.
 - QOS_DIAGNOSTICS (/diagnostics): volatile, depth 10, as diagnostic_updater.
 """
@@ -28,13 +35,22 @@ from typing import Any
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
+from tracked_ems.ems.supervisor import SupervisorParams
+
+# the control period's default (config/ems.yaml sets the same); an EMS of another period offers
+# qos_setpoint(its period)
+DEFAULT_CONTROL_PERIOD_S = float(SupervisorParams.__dataclass_fields__["control_period_s"].default)  # type: ignore[arg-type]
+
 CHARGE_PLAN_LEASE_S = 1.0  # wall time: the energy planner's liveliness lease on /ems/charge_plan
+SETPOINT_DEADLINE_PERIODS = 1.5  # the setpoint's deadline, in EMS control periods
+SETPOINT_LEASE_PERIODS = 2.0  # the EMS's liveliness lease on the setpoint, in control periods
 
 
 def qos_profile(depth: int, *, transient_local: bool = False, reliable: bool = True,
-                lease_s: float | None = None) -> QoSProfile:
+                lease_s: float | None = None, deadline_s: float | None = None) -> QoSProfile:
     """A keep-last QoS: the graph's profiles below, and the bag tools' (a bag's offered QoS).
-    ``lease_s``: automatic liveliness with this lease (None: the middleware's default, no lease)."""
+    ``lease_s``: automatic liveliness with this lease (None: the middleware's default, no lease);
+    ``deadline_s``: this deadline (None: none)."""
     profile = QoSProfile(  # type: ignore[no-untyped-call]
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -42,13 +58,22 @@ def qos_profile(depth: int, *, transient_local: bool = False, reliable: bool = T
     if lease_s is not None:
         profile.liveliness = LivelinessPolicy.AUTOMATIC
         profile.liveliness_lease_duration = Duration(seconds=lease_s)
+    if deadline_s is not None:
+        profile.deadline = Duration(seconds=deadline_s)
     return profile
+
+
+def qos_setpoint(control_period_s: float) -> QoSProfile:
+    """/ems/genset_setpoint's QoS for an EMS of this control period (see QOS_SETPOINT above)."""
+    return qos_profile(10, lease_s=SETPOINT_LEASE_PERIODS * control_period_s,
+                       deadline_s=SETPOINT_DEADLINE_PERIODS * control_period_s)
 
 
 QOS_STATE = qos_profile(10)
 QOS_LATCHED = qos_profile(1, transient_local=True)
 QOS_CHARGE_PLAN = qos_profile(1, transient_local=True, lease_s=CHARGE_PLAN_LEASE_S)
 QOS_COMMAND = qos_profile(10)
+QOS_SETPOINT = qos_setpoint(DEFAULT_CONTROL_PERIOD_S)
 QOS_CLOCK = qos_profile(1)
 QOS_DIAGNOSTICS = qos_profile(10)
 
@@ -78,7 +103,7 @@ GRAPH: dict[str, tuple[str, QoSProfile]] = {
     TOPIC_GENSET_STATE: ("tracked_ems_msgs/msg/GensetState", QOS_STATE),
     TOPIC_PROFILE: ("tracked_ems_msgs/msg/SpeedProfile", QOS_COMMAND),
     TOPIC_FORECAST: ("tracked_ems_msgs/msg/VelocityForecast", QOS_COMMAND),
-    TOPIC_SETPOINT: ("tracked_ems_msgs/msg/GensetSetpoint", QOS_COMMAND),
+    TOPIC_SETPOINT: ("tracked_ems_msgs/msg/GensetSetpoint", QOS_SETPOINT),
     TOPIC_DECISION: ("tracked_ems_msgs/msg/EmsDecision", QOS_COMMAND),
     TOPIC_CHARGE_PLAN: ("tracked_ems_msgs/msg/ChargePlan", QOS_CHARGE_PLAN),
     TOPIC_DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", QOS_DIAGNOSTICS),

@@ -42,6 +42,7 @@ from tracked_ems.ros import convert, topics
 from tracked_ems.ros.live_input import LiveInput
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import DataclassParameters, NodeTiming, load_ems_timing
+from tracked_ems.ros.setpoint_guard import sole_publisher
 from tracked_ems_msgs.msg import ChargePlan as ChargePlanMsg
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
@@ -69,7 +70,8 @@ class EmsNode(GraphNode):
         self.forecast_error = ""
         self.last: tuple[float, GensetSetpoint, EmsDecision] | None = None
         self.due_since: float | None = None
-        self.set_pub = self.create_publisher(GensetSetpoint, topics.TOPIC_SETPOINT, topics.QOS_COMMAND)
+        self.set_pub = sole_publisher(self, topics.TOPIC_SETPOINT, lambda: self.create_publisher(
+            GensetSetpoint, topics.TOPIC_SETPOINT, topics.qos_setpoint(self.dt)))  # README "Guarded setpoint path"
         self.dec_pub = self.create_publisher(EmsDecision, topics.TOPIC_DECISION, topics.QOS_COMMAND)
         q_state, q_cmd = topics.QOS_STATE, topics.QOS_COMMAND
         limits = PlausibilityLimits.from_powertrain(self.powertrain, V_MAX_MPS)

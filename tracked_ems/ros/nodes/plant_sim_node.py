@@ -31,6 +31,7 @@ from tracked_ems.ros import convert, topics
 from tracked_ems.ros.node import GraphNode, run_node
 from tracked_ems.ros.parameters import PLANT_SIM_SPECS, PlantSimParams, load_plant_sim_params
 from tracked_ems.ros.readiness import Readiness
+from tracked_ems.ros.setpoint_guard import GuardedSetpoints
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.lockstep import Action, LockstepTiming, LockstepVehicle, StepWait
 from tracked_ems.sim.report import (
@@ -73,7 +74,8 @@ class PlantSimNode(GraphNode):
         self.route_limits_pub = self.publisher(topics.TOPIC_ROUTE_SPEED_LIMITS)
         self.limits_pub = self.publisher(topics.TOPIC_SPEED_LIMITS)
         self.profile_pub = None if self.vehicle.on_path else self.publisher(topics.TOPIC_PROFILE)
-        self.subscribe(SetpointMsg, topics.TOPIC_SETPOINT, self.on_setpoint, topics.QOS_COMMAND)
+        self.setpoints = GuardedSetpoints(self, params.setpoint_source_node, self.on_setpoint)  # only its EMS's
+        self.setpoints.subscribe(SetpointMsg, topics.TOPIC_SETPOINT, topics.qos_setpoint(params.dt_s))
         if self.vehicle.follows_planner:
             self.subscribe(SpeedProfile, topics.TOPIC_PROFILE, self.on_profile, topics.QOS_COMMAND)
         self.timer = self.wall_timer(1.0, self.on_timer)
@@ -277,7 +279,7 @@ class PlantSimNode(GraphNode):
     def diagnostic_values(self) -> dict[str, object]:
         vehicle = self.vehicle
         return {"sim_time_s": vehicle.t_s, "steps": len(vehicle.records), "soc": vehicle.state.soc,
-                "fuel_g": vehicle.state.fuel_g, "mode": vehicle.mode.name}
+                "fuel_g": vehicle.state.fuel_g, "mode": vehicle.mode.name, **self.setpoints.diagnostic_values()}
 
 
 def main(args: list[str] | None = None) -> int:
