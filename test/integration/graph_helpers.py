@@ -66,6 +66,58 @@ class Listener:
         rclpy.try_shutdown()
 
 
+class WallClockFeed:
+    """The EMS's inputs (odometry, battery, genset state, a forecast) once a second of wall time, from
+    the listener's node: an EMS started with ``use_sim_time:=false`` decides on them."""
+
+    def __init__(self, listener: Listener) -> None:
+        from rclpy.clock import Clock
+
+        from tracked_ems.ros import topics
+
+        self.listener, self.clock, self.sent_s = listener, Clock(), -1e9
+        fed = (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_FORECAST)
+        self.pubs = {t: listener.node.create_publisher(topics.message_class(topics.GRAPH_TOPICS[t]), t,
+                                                       topics.qos_of(t)) for t in fed}
+
+    def subscribed(self) -> bool:
+        return all(p.get_subscription_count() for p in self.pubs.values())
+
+    def feed(self, with_odom: bool = True) -> None:
+        """Publish the inputs if a second has passed since the last ones; spin the listener."""
+        from tracked_ems.ros import convert, topics
+
+        now = self.clock.now().nanoseconds * 1e-9
+        if now - self.sent_s >= 1.0:
+            self.sent_s = now
+            if with_odom:
+                self.pubs[topics.TOPIC_ODOM].publish(convert.odom_msg(now, 0.0, 0.0, 0.0, 3.0, 0.0, "map",
+                                                                      "base_link"))
+            self.pubs[topics.TOPIC_BATTERY].publish(convert.battery_msg(now, 0.7, 650.0, 5000.0, 96.0))
+            self.pubs[topics.TOPIC_GENSET_STATE].publish(convert.genset_state_msg(
+                convert.GensetSample(now, 2000.0, 100.0, 95.0, 3.0, 18000.0)))
+            self.pubs[topics.TOPIC_FORECAST].publish(convert.forecast_msg(convert.ForecastSample(
+                now, "test", 1.0, 3.0, np.full(5, 3.0), np.zeros(0))))
+        self.listener.spin()
+
+
+def latest_status(listener: Listener, node: str) -> Any:
+    """The latest /diagnostics status of ``node`` (None: none yet); the listener subscribes /diagnostics."""
+    from tracked_ems.ros.topics import TOPIC_DIAGNOSTICS
+
+    for _, msg in reversed(listener.msgs[TOPIC_DIAGNOSTICS]):
+        for status in msg.status:
+            if status.name == f"tracked_ems/{node}":
+                return status
+    return None
+
+
+def diagnostics(listener: Listener, node: str) -> dict[str, str]:
+    """The latest /diagnostics key/values of ``node``."""
+    status = latest_status(listener, node)
+    return {} if status is None else {kv.key: kv.value for kv in status.values}
+
+
 def read_trace(path: Path) -> dict[str, np.ndarray]:
     rows = list(csv.DictReader(path.open()))
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "mode"} | {

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from graph_helpers import Listener, assert_setpoints_inside_limits, node_cmd
+from graph_helpers import Listener, assert_setpoints_inside_limits, diagnostics, node_cmd
 from helpers import wait_for
 
 pytestmark = pytest.mark.integration
@@ -30,17 +30,6 @@ def ems_status(listener: Listener, since: float) -> list[str]:
 
     return [s.message for t, m in listener.msgs[TOPIC_DIAGNOSTICS] if t >= since for s in m.status
             if s.name == "tracked_ems/ems"]
-
-
-def diagnostics(listener: Listener, node: str) -> dict[str, str]:
-    """The latest /diagnostics key/values of ``node``."""
-    from tracked_ems.ros.topics import TOPIC_DIAGNOSTICS
-
-    for _, msg in reversed(listener.msgs[TOPIC_DIAGNOSTICS]):
-        for status in msg.status:
-            if status.name == f"tracked_ems/{node}":
-                return {kv.key: kv.value for kv in status.values}
-    return {}
 
 
 @pytest.mark.slow

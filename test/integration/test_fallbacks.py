@@ -6,9 +6,8 @@ from __future__ import annotations
 import signal
 import time
 
-import numpy as np
 import pytest
-from graph_helpers import Listener, assert_setpoints_inside_limits, node_cmd
+from graph_helpers import Listener, WallClockFeed, assert_setpoints_inside_limits, node_cmd
 from helpers import wait_for
 
 pytestmark = pytest.mark.integration
@@ -65,9 +64,7 @@ def test_predictor_killed_then_restarted(start_proc) -> None:  # type: ignore[no
 def test_stale_odometry_holds_then_ramps_to_safe_idle(start_proc) -> None:  # type: ignore[no-untyped-def]
     """The EMS on wall-clock time, fed by the test at 1 Hz: odometry stops -> after 2 periods the
     last safe setpoint is held, 3 periods later the setpoint ramps to safe idle."""
-    from rclpy.clock import Clock
-
-    from tracked_ems.ros import convert, topics
+    from tracked_ems.ros import topics
     from tracked_ems_msgs.msg import GensetSetpoint
 
     MODE_HOLD, MODE_SAFE_IDLE = 3, 4
@@ -76,29 +73,10 @@ def test_stale_odometry_holds_then_ramps_to_safe_idle(start_proc) -> None:  # ty
         cmd = node_cmd("ems")
         cmd[cmd.index("use_sim_time:=true")] = "use_sim_time:=false"
         start_proc(cmd, name="ems")
-        node = listener.node
-        fed = (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_FORECAST)
-        pubs = {t: node.create_publisher(message_class_of(t), t, topics.qos_of(t)) for t in fed}
-        listener.wait(lambda: all(p.get_subscription_count() for p in pubs.values()), 30, "the EMS subscribed")
-        clock = Clock()
+        inputs = WallClockFeed(listener)
+        listener.wait(inputs.subscribed, 30, "the EMS subscribed")
         got = listener.msgs[topics.TOPIC_SETPOINT]
-        sent = {"t": -1e9}
-
-        def feed(with_odom: bool) -> None:
-            now = clock.now().nanoseconds * 1e-9
-            if now - sent["t"] < 1.0:
-                listener.spin()
-                return
-            sent["t"] = now
-            if with_odom:
-                pubs[topics.TOPIC_ODOM].publish(convert.odom_msg(now, 0.0, 0.0, 0.0, 3.0, 0.0, "map", "base_link"))
-            pubs[topics.TOPIC_BATTERY].publish(convert.battery_msg(now, 0.7, 650.0, 5000.0, 96.0))
-            pubs[topics.TOPIC_GENSET_STATE].publish(convert.genset_state_msg(
-                convert.GensetSample(now, 2000.0, 100.0, 95.0, 3.0, 18000.0)))
-            pubs[topics.TOPIC_FORECAST].publish(convert.forecast_msg(convert.ForecastSample(
-                now, "test", 1.0, 3.0, np.full(5, 3.0), np.zeros(0))))
-            listener.spin()
-
+        feed = inputs.feed
         wait_for(lambda: [m.mode for _, m in got][-2:] == [MODE_MPC] * 2, 30, what="MPC setpoints",
                  step=lambda: feed(True))
         stopped = time.monotonic()
@@ -117,9 +95,3 @@ def test_stale_odometry_holds_then_ramps_to_safe_idle(start_proc) -> None:  # ty
         assert_setpoints_inside_limits([m for _, m in got])
     finally:
         listener.close()
-
-
-def message_class_of(topic: str):  # type: ignore[no-untyped-def]
-    from tracked_ems.ros.topics import GRAPH_TOPICS, message_class
-
-    return message_class(GRAPH_TOPICS[topic])
