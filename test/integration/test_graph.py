@@ -10,7 +10,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from graph_helpers import LAUNCH, NODES, assert_matches_offline, offline_reference, read_trace
+from graph_helpers import LAUNCH, NODES, Listener, assert_matches_offline, offline_reference, read_trace
 from helpers import start_process, wait_for
 
 pytestmark = pytest.mark.integration
@@ -84,6 +84,7 @@ def test_sigint_stops_every_node(tmp_path: Path) -> None:
     proc = launch(out, "--scenario", SCENARIO, "--rate", "25", "--set", "velocity_predictor:predictor:=markov")
     trace = out / "trace.csv"  # one flushed row per step, after its header
     wait_for(lambda: trace.exists() and len(trace.read_text().splitlines()) > 30, 60, what="30 steps of the graph")
+    assert_topics_are_the_declared_ones()
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout_s=40) == 130
     for node in NODES:
@@ -91,6 +92,24 @@ def test_sigint_stops_every_node(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())  # stopped before the end: what it had
     assert summary["complete"] is False and summary["steps"] >= 30
     assert len(read_trace(out / "trace.csv")["t_s"]) == summary["steps"]
+
+
+def assert_topics_are_the_declared_ones() -> None:
+    """Each running node publishes and subscribes only topics.NODE_TOPICS's (what the SROS2 policy allows)."""
+    from tracked_ems.ros import sros2, topics
+
+    listener = Listener({})
+    try:
+        node = listener.node
+        listener.wait(lambda: set(NODES) <= set(node.get_node_names()), 10, "every node in the graph")
+        for name in NODES:
+            published, subscribed = topics.NODE_TOPICS[name]
+            live_pub = {t for t, _ in node.get_publisher_names_and_types_by_node(name, "/")}
+            live_sub = {t for t, _ in node.get_subscriber_names_and_types_by_node(name, "/")}
+            assert live_pub <= {*published, *sros2.EVERY_NODE_PUBLISHES}, (name, live_pub)
+            assert live_sub <= {*subscribed, *sros2.EVERY_NODE_SUBSCRIBES}, (name, live_sub)
+    finally:
+        listener.close()
 
 
 def test_speed_trace_scenario_through_the_graph(tmp_path: Path) -> None:

@@ -123,6 +123,25 @@ REQUIRED_INPUT_TOPICS: tuple[str, ...] = tuple(topic for topic in INPUT_TOPICS i
 LATCHED_TOPICS: frozenset[str] = frozenset(
     name for name, (_msgtype, qos) in GRAPH.items() if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL)
 
+# node -> (topics it publishes, topics it subscribes) besides /diagnostics (every node publishes it),
+# /clock (every node may subscribe it: use_sim_time) and the ROS infrastructure below: what the SROS2
+# policy (tracked_ems.ros.sros2, config/sros2/policy.xml) allows each node. plant_sim publishes the
+# profile for a speed-trace scenario and subscribes /diagnostics while it waits for the recorder;
+# the bag player publishes the inputs it is told to (by default INPUT_TOPICS), the recorder records all.
+NODE_TOPICS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "plant_sim": ((TOPIC_CLOCK, TOPIC_ODOM, TOPIC_BATTERY, TOPIC_GENSET_STATE, TOPIC_PATH, TOPIC_SPEED_LIMITS,
+                   TOPIC_ROUTE, TOPIC_ROUTE_SPEED_LIMITS, TOPIC_PROFILE),
+                  (TOPIC_SETPOINT, TOPIC_PROFILE, TOPIC_DIAGNOSTICS)),
+    "speed_planner": ((TOPIC_PROFILE,), (TOPIC_PATH, TOPIC_SPEED_LIMITS, TOPIC_ODOM)),
+    "velocity_predictor": ((TOPIC_FORECAST,), (TOPIC_ODOM, TOPIC_PROFILE)),
+    "energy_planner": ((TOPIC_CHARGE_PLAN,), (TOPIC_ROUTE, TOPIC_ROUTE_SPEED_LIMITS, TOPIC_ODOM, TOPIC_BATTERY,
+                                              TOPIC_GENSET_STATE)),
+    "ems": ((TOPIC_SETPOINT, TOPIC_DECISION), (TOPIC_ODOM, TOPIC_BATTERY, TOPIC_GENSET_STATE, TOPIC_PROFILE,
+                                               TOPIC_FORECAST, TOPIC_CHARGE_PLAN)),
+    "bag_player": ((*INPUT_TOPICS, TOPIC_CLOCK), ()),
+    "bag_recorder": ((), tuple(GRAPH)),
+}
+
 # ROS infrastructure topics every node has; auto-discovery leaves them out.
 INFRASTRUCTURE_TOPICS: tuple[str, ...] = ("/rosout", "/parameter_events")
 
