@@ -1,5 +1,6 @@
 """Bad input and bad parameters over real DDS: malformed messages on every input topic kill no
-node, each is warned about (throttled) and the outputs stay inside their limits; out-of-range
+node, each is warned about (throttled) and the outputs stay inside their limits (plant_sim refuses
+the injected setpoints as not its EMS's, README "Guarded setpoint path"); out-of-range
 parameters are rejected at start and on a runtime set."""
 
 from __future__ import annotations
@@ -135,7 +136,8 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
 
     node = graph.listener.node
     messages = bad_messages(float(graph.setpoint_stamps()[-1]))
-    qos = {topics.TOPIC_PATH: topics.QOS_LATCHED, topics.TOPIC_SPEED_LIMITS: topics.QOS_LATCHED}
+    qos = {topics.TOPIC_PATH: topics.QOS_LATCHED, topics.TOPIC_SPEED_LIMITS: topics.QOS_LATCHED,
+           topics.TOPIC_SETPOINT: topics.QOS_SETPOINT}  # plant_sim requests the setpoint's deadline and lease
     pubs = {topic: node.create_publisher(message_class(topic), topic, qos.get(topic, topics.QOS_STATE))
             for topic in messages}
     reads = {"speed_planner": (topics.TOPIC_PATH, topics.TOPIC_SPEED_LIMITS, topics.TOPIC_ODOM),
@@ -148,7 +150,10 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
     graph.listener.wait(lambda: all(p.get_subscription_count() >= readers[t] for t, p in pubs.items()), 20,
                         "injectors matched by every reader")
     def warnings(name: str, topic: str) -> int:
-        return len(re.findall(rf"WARN.*ignoring bad message on {re.escape(topic)}:", graph.procs[name].output()))
+        # plant_sim refuses a setpoint from another publisher than its EMS before reading it (setpoint_guard)
+        said = "ignoring a setpoint on" if (name, topic) == ("plant_sim", topics.TOPIC_SETPOINT) else \
+            "ignoring bad message on"
+        return len(re.findall(rf"WARN.*{said} {re.escape(topic)}", graph.procs[name].output()))
 
     def all_warned() -> bool:
         return all(warnings(name, topic) for name, topics in reads.items() for topic in topics)
@@ -165,6 +170,7 @@ def test_malformed_inputs_kill_no_node_and_are_warned_about(graph: Graph) -> Non
             graph.listener.spin()
         rounds += 1
     injected_s = time.monotonic() - start
+    node.destroy_publisher(pubs[topics.TOPIC_SETPOINT])  # gone, plant_sim takes its EMS's setpoints again
     # the graph goes on, every node alive, the outputs inside their limits
     graph.listener.wait(lambda: len(graph.setpoint_stamps()) >= before + 10, 30, "10 more setpoints")
     for name, proc in graph.procs.items():
