@@ -27,7 +27,7 @@ def test_only_the_ems_may_publish_the_setpoint_and_every_topic_has_its_readers()
     publishers = {node for node in topics.NODE_TOPICS if topics.TOPIC_SETPOINT in allowed(policy, node, "publish")}
     assert publishers == {"ems"}
     for node in topics.NODE_TOPICS:
-        assert {"/rosout", topics.TOPIC_DIAGNOSTICS} <= allowed(policy, node, "publish"), node
+        assert {sros2.ROSOUT, topics.TOPIC_DIAGNOSTICS} <= allowed(policy, node, "publish"), node
         assert topics.TOPIC_CLOCK in allowed(policy, node, "subscribe"), node
     published = set().union(*(allowed(policy, node, "publish") for node in topics.NODE_TOPICS))
     assert set(topics.GRAPH) <= published, set(topics.GRAPH) - published

@@ -19,8 +19,9 @@ POLICY_VERSION = "0.2.0"
 ENCLAVE_ROOT = "/tracked_ems"
 NODE_SERVICES = ("~describe_parameters", "~get_parameter_types", "~get_parameters", "~get_type_description",
                  "~list_parameters", "~set_parameters", "~set_parameters_atomically")
-EVERY_NODE_PUBLISHES = ("/rosout", "/parameter_events", topics.TOPIC_DIAGNOSTICS)
-EVERY_NODE_SUBSCRIBES = ("/parameter_events", topics.TOPIC_CLOCK)
+ROSOUT, PARAMETER_EVENTS = topics.INFRASTRUCTURE_TOPICS
+EVERY_NODE_PUBLISHES = (ROSOUT, PARAMETER_EVENTS, topics.TOPIC_DIAGNOSTICS)
+EVERY_NODE_SUBSCRIBES = (PARAMETER_EVENTS, topics.TOPIC_CLOCK)
 
 
 def enclave(node: str) -> str:
