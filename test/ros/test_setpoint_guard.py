@@ -91,3 +91,42 @@ def test_message_publisher_gid() -> None:
     assert message_publisher_gid({"source_timestamp": 1, "publication_sequence_number": 1}) is None  # rclpy 7.1.6
     assert message_publisher_gid({"publisher_gid": {"data": [1] * 16}}) == b"\x01" * 16
     assert message_publisher_gid({"publisher_gid": list(range(16))}) == bytes(range(16))
+
+
+def test_the_ems_watch_on_a_remapped_topic_tells_its_own_publisher_by_gid() -> None:
+    """In-process (no other process): the watch follows a remapped topic, knows its own endpoint among
+    two of the same node, says ERROR while the second one is there and clears when it goes."""
+    pytest.importorskip("tracked_ems_msgs.msg")
+    import signal
+
+    from tracked_ems.ros import topics
+    from tracked_ems.ros.node import GraphNode, run_node
+    from tracked_ems.ros.setpoint_guard import SolePublisherWatch
+    from tracked_ems_msgs.msg import GensetSetpoint
+
+    seen: dict[str, object] = {}
+
+    class GuardedNode(GraphNode):
+        def __init__(self) -> None:
+            super().__init__("test_guarded_ems")
+            make = lambda: self.create_publisher(GensetSetpoint, topics.TOPIC_SETPOINT, topics.QOS_SETPOINT)  # noqa: E731
+            pub, watch = SolePublisherWatch.create(self, topics.TOPIC_SETPOINT, make)
+            seen["topic"], seen["alone"] = watch.topic, dict(self.faults)
+            twin = self.create_publisher(GensetSetpoint, "/vehicle/setpoint", topics.QOS_SETPOINT)
+            watch.look()
+            seen["twin"], seen["counted"] = dict(self.faults), self.counters.get("foreign_setpoint_publishers")
+            self.destroy_publisher(twin)
+            watch.look()
+            seen["after"], seen["pub"] = dict(self.faults), pub.topic_name
+            self.finished = True
+
+    saved = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        assert run_node(GuardedNode, ["x", "--ros-args", "-r", f"{topics.TOPIC_SETPOINT}:=/vehicle/setpoint"]) == 0
+    finally:
+        for signum, handler in saved.items():
+            signal.signal(signum, handler)
+    assert seen["topic"] == seen["pub"] == "/vehicle/setpoint"
+    assert seen["alone"] == {} and seen["after"] == {}
+    fault = next(iter(seen["twin"].values()))  # type: ignore[attr-defined]
+    assert "/test_guarded_ems" in fault and "/vehicle/setpoint" in fault and seen["counted"] == 1
