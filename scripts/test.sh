@@ -26,7 +26,9 @@ echo "[test] mypy: $(elapsed "$t0") s"
 
 t0="$(now)"
 echo "[test] pytest test $*"
-python -m pytest test --durations=15 "$@" || failed+=(pytest)
+# both cores: two pytest-xdist workers, each test file on one worker (its module fixtures built once),
+# each worker its own pytest session with its own ROS_DOMAIN_ID (test/conftest.py)
+python -m pytest test -n 2 --dist loadfile --durations=15 "$@" || failed+=(pytest)
 echo "[test] pytest: $(elapsed "$t0") s"
 
 if ((${#failed[@]})); then

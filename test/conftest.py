@@ -24,12 +24,25 @@ _reservation: DomainReservation | None = None
 def pytest_configure(config: pytest.Config) -> None:
     global _reservation
     if _reservation is None:
-        _reservation = reserve_domain_id()
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "")  # "gw0", "gw1": a forced id + the worker's number
+        _reservation = reserve_domain_id(offset=int(worker[2:]) if worker.startswith("gw") else 0)
     os.environ["ROS_DOMAIN_ID"] = str(_reservation.domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+
+
+# Files whose tests take longest (120 s of wall-clock vehicle runs, graphs, the global-DP fixture):
+# collected first, so that pytest-xdist (scripts/test.sh: -n 2 --dist loadfile) starts them at once
+# and the short files fill in beside them, instead of one of them ending the run alone.
+LONG_FIRST = ("test_vehicle_mode.py", "test_strategy_eval.py", "test_graph.py", "test_route_robustness.py",
+              "test_launch_faults.py", "test_energy_planner.py", "test_convert_fuzz.py", "test_bag_damage_fuzz.py")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    rank = {name: k for k, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept otherwise
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:

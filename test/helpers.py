@@ -50,7 +50,7 @@ class DomainReservation:
             self.lock_file = None
 
 
-def reserve_domain_id(preferred: int | None = None) -> DomainReservation:
+def reserve_domain_id(preferred: int | None = None, offset: int = 0) -> DomainReservation:
     """Reserve a ROS_DOMAIN_ID in 1..101 distinct from every other live reservation.
 
     ``$TRACKED_EMS_TEST_DOMAIN_ID`` forces an id (no lock taken). Otherwise the search
@@ -60,7 +60,7 @@ def reserve_domain_id(preferred: int | None = None) -> DomainReservation:
     """
     forced = os.environ.get(DOMAIN_ID_ENV)
     if forced:
-        domain_id = int(forced)
+        domain_id = int(forced) + offset  # ``offset``: the xdist worker's number (two workers never share one)
         if not 0 <= domain_id <= 232:
             raise ValueError(f"{DOMAIN_ID_ENV}={forced!r}: ROS domain id must be in 0..232")
         return DomainReservation(domain_id)

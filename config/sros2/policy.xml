@@ -33,6 +33,9 @@
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
           </services>
+          <topics publish="ALLOW">
+            <topic>/plant_sim/transition_event</topic>
+          </topics>
         </profile>
       </profiles>
     </context>
@@ -62,6 +65,16 @@
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
           </services>
+          <topics publish="ALLOW">
+            <topic>/speed_planner/transition_event</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>/speed_planner/change_state</service>
+            <service>/speed_planner/get_state</service>
+            <service>/speed_planner/get_available_states</service>
+            <service>/speed_planner/get_available_transitions</service>
+            <service>/speed_planner/get_transition_graph</service>
+          </services>
         </profile>
       </profiles>
     </context>
@@ -89,6 +102,16 @@
             <service>~list_parameters</service>
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
+          </services>
+          <topics publish="ALLOW">
+            <topic>/velocity_predictor/transition_event</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>/velocity_predictor/change_state</service>
+            <service>/velocity_predictor/get_state</service>
+            <service>/velocity_predictor/get_available_states</service>
+            <service>/velocity_predictor/get_available_transitions</service>
+            <service>/velocity_predictor/get_transition_graph</service>
           </services>
         </profile>
       </profiles>
@@ -120,6 +143,16 @@
             <service>~list_parameters</service>
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
+          </services>
+          <topics publish="ALLOW">
+            <topic>/energy_planner/transition_event</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>/energy_planner/change_state</service>
+            <service>/energy_planner/get_state</service>
+            <service>/energy_planner/get_available_states</service>
+            <service>/energy_planner/get_available_transitions</service>
+            <service>/energy_planner/get_transition_graph</service>
           </services>
         </profile>
       </profiles>
@@ -154,6 +187,16 @@
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
           </services>
+          <topics publish="ALLOW">
+            <topic>/ems/transition_event</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>/ems/change_state</service>
+            <service>/ems/get_state</service>
+            <service>/ems/get_available_states</service>
+            <service>/ems/get_available_transitions</service>
+            <service>/ems/get_transition_graph</service>
+          </services>
         </profile>
       </profiles>
     </context>
@@ -182,6 +225,9 @@
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
           </services>
+          <topics publish="ALLOW">
+            <topic>/bag_player/transition_event</topic>
+          </topics>
         </profile>
       </profiles>
     </context>
@@ -218,6 +264,31 @@
             <service>~list_parameters</service>
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
+          </services>
+          <topics publish="ALLOW">
+            <topic>/bag_recorder/transition_event</topic>
+          </topics>
+        </profile>
+      </profiles>
+    </context>
+    <context path="/tracked_ems/lifecycle_manager">
+      <profiles>
+        <profile ns="/" node="lifecycle_manager">
+          <topics subscribe="ALLOW">
+            <topic>/diagnostics</topic>
+          </topics>
+          <topics publish="ALLOW">
+            <topic>/rosout</topic>
+          </topics>
+          <services request="ALLOW">
+            <service>/speed_planner/change_state</service>
+            <service>/speed_planner/get_state</service>
+            <service>/velocity_predictor/change_state</service>
+            <service>/velocity_predictor/get_state</service>
+            <service>/energy_planner/change_state</service>
+            <service>/energy_planner/get_state</service>
+            <service>/ems/change_state</service>
+            <service>/ems/get_state</service>
           </services>
         </profile>
       </profiles>

@@ -7,11 +7,12 @@ from __future__ import annotations
 import json
 import re
 import signal
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from graph_helpers import LAUNCH, NODES, Listener, assert_matches_offline, offline_reference, read_trace
-from helpers import start_process, wait_for
+from helpers import Proc, start_process, wait_for
 
 pytestmark = pytest.mark.integration
 pytest.importorskip("tracked_ems_msgs.msg", reason="tracked_ems_msgs not built (run scripts/setup.sh)")
@@ -22,8 +23,22 @@ PATIENT = ("--set", "ems:node.input_wait_s:=10.0", "--set", "velocity_predictor:
            "--set", "plant_sim:step_timeout_s:=30.0", "--set", "plant_sim:profile_wait_s:=10.0")
 
 
-def launch(out: Path, *args: str, env: dict[str, str] | None = None, name: str = "launch"):  # type: ignore[no-untyped-def]
-    return start_process([str(LAUNCH), "--out", str(out), *args], log_path=out.parent / f"{name}.log", env=env)
+_LAUNCHED: list[Proc] = []
+
+
+@pytest.fixture(autouse=True)
+def _stop_launches() -> Iterator[None]:
+    """Every graph a test launched is stopped when it ends, also after a failure (its nodes would
+    answer the next test's lifecycle manager on the same domain)."""
+    yield
+    while _LAUNCHED:
+        _LAUNCHED.pop().stop()
+
+
+def launch(out: Path, *args: str, env: dict[str, str] | None = None, name: str = "launch") -> Proc:
+    proc = start_process([str(LAUNCH), "--out", str(out), *args], log_path=out.parent / f"{name}.log", env=env)
+    _LAUNCHED.append(proc)
+    return proc
 
 
 def test_graph_equals_the_offline_loop_and_two_graphs_do_not_cross_talk(tmp_path: Path) -> None:
@@ -109,7 +124,8 @@ def assert_topics_are_the_declared_ones() -> None:
             published, subscribed = topics.NODE_TOPICS[name]
             live_pub = {t for t, _ in node.get_publisher_names_and_types_by_node(name, "/")}
             live_sub = {t for t, _ in node.get_subscriber_names_and_types_by_node(name, "/")}
-            assert live_pub <= {*published, *sros2.EVERY_NODE_PUBLISHES}, (name, live_pub)
+            lifecycle = f"/{name}{topics.LIFECYCLE_EVENT_SUFFIX}"  # every node base is a lifecycle node
+            assert live_pub <= {*published, *sros2.EVERY_NODE_PUBLISHES, lifecycle}, (name, live_pub)
             assert live_sub <= {*subscribed, *sros2.EVERY_NODE_SUBSCRIBES}, (name, live_sub)
     finally:
         listener.close()

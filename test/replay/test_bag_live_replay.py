@@ -1,5 +1,6 @@
 """A bag played by bag_player (x10, /clock) through the live speed_planner, velocity_predictor
-and ems nodes (separate processes, use_sim_time) gives the setpoints recorded in the bag.
+and ems nodes (use_sim_time) gives the setpoints recorded in the bag: as separate processes and
+all in one process (ems_stack, as ``launch_graph.sh --single-process``), and those two the same.
 
 The player plays the plant's next local path at its stamp (not when the recorder got it,
 just after the previous step's setpoint) and waits for the path's readers to hold it, as
@@ -36,18 +37,20 @@ def node_args(name: str) -> list[str]:
             "--params-file", str(REPO_ROOT / "config" / f"{name}.yaml")]  # fmt: skip
 
 
-def test_live_nodes_reproduce_the_recorded_setpoints(start_proc: Callable[..., Proc], tmp_path: Path) -> None:
+def stack_args() -> list[str]:
+    """The EMS side in one process (ems_stack: planner, predictor, energy planner and EMS)."""
+    config = REPO_ROOT / "config"
+    files = [a for name in (*NODES, "energy_planner") for a in ("--params-file", str(config / f"{name}.yaml"))]
+    return ["-m", "tracked_ems.ros.nodes.ems_stack", "--ros-args", "-p", "use_sim_time:=true", *files]
+
+
+def play_live(start_proc: Callable[..., Proc], processes: list[tuple[str, list[str]]], end_ns: int,
+              last_t: float) -> dict[float, SetpointSample]:
+    """Play the bag's first WINDOW_S into the nodes started as ``processes``; the setpoints they sent."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from tracked_ems_msgs.msg import GensetSetpoint
-
-    reader = BagReader(BAG)
-    end_ns = reader.start_ns + int(WINDOW_S * 1e9)
-    expected = [
-        s for s in recorded_setpoints(reader.raw_messages(["/ems/genset_setpoint"])) if s.t_s * 1e9 < end_ns
-    ]
-    last_t = max(s.t_s for s in expected)
 
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -62,7 +65,7 @@ def test_live_nodes_reproduce_the_recorded_setpoints(start_proc: Callable[..., P
 
         sub = probe.create_subscription(GensetSetpoint, "/ems/genset_setpoint", on_setpoint,
                                         QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))  # fmt: skip
-        nodes = [start_proc(node_args(name), python=True, name=name) for name in NODES]
+        nodes = [start_proc(args, python=True, name=name) for name, args in processes]
         wait_for(lambda: sub.get_publisher_count() > 0, 60, what="the ems node's setpoint publisher",
                  step=lambda: executor.spin_once(timeout_sec=0.05))  # fmt: skip
         player = start_proc(
@@ -75,20 +78,34 @@ def test_live_nodes_reproduce_the_recorded_setpoints(start_proc: Callable[..., P
         def done() -> bool:
             return any(abs(t - last_t) < 1e-6 for t in got) or player.poll() not in (None, 0)
 
-        wait_for(
-            done,
-            120,
-            what=f"the setpoint for t = {last_t} s",
-            step=lambda: executor.spin_once(timeout_sec=0.05),
-        )
+        wait_for(done, 120, what=f"the setpoint for t = {last_t} s", step=lambda: executor.spin_once(timeout_sec=0.05))
         assert player.wait(timeout_s=30) == 0, player.tail()
         for node in nodes:
             assert node.alive(), f"{node.args}: died\n{node.tail()}"
+        for node in nodes:
+            node.stop()
     finally:
         rclpy.try_shutdown(context=context)
+    return {t: s for t, s in got.items() if s.t_s * 1e9 < end_ns}
 
-    live = [s for s in got.values() if s.t_s * 1e9 < end_ns]
-    comparison = compare_setpoints(expected, live, Tolerance())
-    report = "\n".join(describe_comparison(comparison))
-    assert comparison["matched"] == len(expected), report
-    assert comparison["differing_steps"] <= (1 - MIN_EQUAL_FRACTION) * len(expected), report
+
+def test_live_nodes_reproduce_the_recorded_setpoints(start_proc: Callable[..., Proc], tmp_path: Path) -> None:
+    """Separate processes, then the same nodes in one process (``--single-process``): each gives the
+    recorded setpoints, and the two give the same setpoints."""
+    reader = BagReader(BAG)
+    end_ns = reader.start_ns + int(WINDOW_S * 1e9)
+    expected = [
+        s for s in recorded_setpoints(reader.raw_messages(["/ems/genset_setpoint"])) if s.t_s * 1e9 < end_ns
+    ]
+    last_t = max(s.t_s for s in expected)
+    separate = play_live(start_proc, [(name, node_args(name)) for name in NODES], end_ns, last_t)
+    single = play_live(start_proc, [("ems_stack", stack_args())], end_ns, last_t)
+    for label, live in (("separate processes", separate), ("one process", single)):
+        comparison = compare_setpoints(expected, list(live.values()), Tolerance())
+        report = label + ": " + "\n".join(describe_comparison(comparison))
+        assert comparison["matched"] == len(expected), report
+        assert comparison["differing_steps"] <= (1 - MIN_EQUAL_FRACTION) * len(expected), report
+    both = compare_setpoints(list(separate.values()), list(single.values()), Tolerance())
+    report = "one process vs separate: " + "\n".join(describe_comparison(both))
+    assert both["matched"] == len(separate), report
+    assert both["differing_steps"] <= (1 - MIN_EQUAL_FRACTION) * len(expected), report
