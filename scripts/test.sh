@@ -26,9 +26,10 @@ echo "[test] mypy: $(elapsed "$t0") s"
 
 t0="$(now)"
 echo "[test] pytest test $*"
-# both cores: two pytest-xdist workers, each test file on one worker (its module fixtures built once),
-# each worker its own pytest session with its own ROS_DOMAIN_ID (test/conftest.py)
-python -m pytest test -n 2 --dist loadfile --durations=15 "$@" || failed+=(pytest)
+# three pytest-xdist workers on the two cores (a third of the suite waits on wall-clock node processes),
+# each test file on one worker (its module fixtures built once), the longest files first (test/conftest.py
+# LONG_FIRST; --no-loadscope-reorder keeps that order), each worker its own ROS_DOMAIN_ID
+python -m pytest test -n 3 --dist loadfile --no-loadscope-reorder --durations=25 "$@" || failed+=(pytest)
 echo "[test] pytest: $(elapsed "$t0") s"
 
 if ((${#failed[@]})); then

@@ -32,16 +32,21 @@ NODES = ("speed_planner", "velocity_predictor", "ems")
 MIN_EQUAL_FRACTION = 0.98
 
 
+# Patient wall-clock waits (as the graph tests' PATIENT): at 10x a node starved for 0.3 s of wall time on a
+# loaded machine would decide a period with the last inputs, or skip one, instead of the recorded ones.
+PATIENT = ["-p", "ems:node.input_wait_s:=10.0", "-p", "velocity_predictor:node.input_wait_s:=10.0"]
+
+
 def node_args(name: str) -> list[str]:
     return ["-m", f"tracked_ems.ros.nodes.{name}_node", "--ros-args", "-p", "use_sim_time:=true",
-            "--params-file", str(REPO_ROOT / "config" / f"{name}.yaml")]  # fmt: skip
+            "--params-file", str(REPO_ROOT / "config" / f"{name}.yaml"), *PATIENT]  # fmt: skip
 
 
 def stack_args() -> list[str]:
     """The EMS side in one process (ems_stack: planner, predictor, energy planner and EMS)."""
     config = REPO_ROOT / "config"
     files = [a for name in (*NODES, "energy_planner") for a in ("--params-file", str(config / f"{name}.yaml"))]
-    return ["-m", "tracked_ems.ros.nodes.ems_stack", "--ros-args", "-p", "use_sim_time:=true", *files]
+    return ["-m", "tracked_ems.ros.nodes.ems_stack", "--ros-args", "-p", "use_sim_time:=true", *files, *PATIENT]
 
 
 def play_live(start_proc: Callable[..., Proc], processes: list[tuple[str, list[str]]], end_ns: int,

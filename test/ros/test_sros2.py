@@ -36,5 +36,5 @@ def test_only_the_ems_may_publish_the_setpoint_and_every_topic_has_its_readers()
 
 def test_a_node_gets_only_its_topics() -> None:
     policy = ET.fromstring(sros2.policy_xml({"n": (("/a",), ("/b",))}))
-    assert allowed(policy, "n", "publish") == {"/a", *sros2.EVERY_NODE_PUBLISHES}
+    assert allowed(policy, "n", "publish") == {"/a", *sros2.EVERY_NODE_PUBLISHES, "/n/transition_event"}
     assert allowed(policy, "n", "subscribe") == {"/b", *sros2.EVERY_NODE_SUBSCRIBES}
