@@ -68,6 +68,10 @@ T = TypeVar("T")
 WARN_THROTTLE_S = 5.0
 STEADY = ClockType.STEADY_TIME
 SPIN_TIMEOUT_S = 0.1  # the main loop sees a signal or ``finished`` within this
+# How often a node's watchdog looks whether a wall-clock input wait ran out (decisions come on the
+# inputs' arrival; the watchdog only ends waits). Each wake-up of an rclpy executor costs ~1 ms of CPU
+# (its wait set is rebuilt): at 20 ms the EMS and the predictor spent 6-10 % of a core on it.
+WATCHDOG_PERIOD_S = 0.1
 
 
 class GraphNode(LifecycleNode):

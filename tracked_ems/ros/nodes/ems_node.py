@@ -40,13 +40,12 @@ from tracked_ems.model.params import V_MAX_MPS
 from tracked_ems.model.powertrain import load_powertrain
 from tracked_ems.ros import convert, topics
 from tracked_ems.ros.live_input import LiveInput
-from tracked_ems.ros.node import GraphNode, run_node
+from tracked_ems.ros.node import WATCHDOG_PERIOD_S, GraphNode, run_node
 from tracked_ems.ros.parameters import DataclassParameters, NodeTiming, load_ems_timing
 from tracked_ems.ros.setpoint_guard import sole_publisher
 from tracked_ems_msgs.msg import ChargePlan as ChargePlanMsg
 from tracked_ems_msgs.msg import EmsDecision, GensetSetpoint, GensetState, SpeedProfile, VelocityForecast
 
-WATCHDOG_PERIOD_S = 0.02
 TOL = convert.STAMP_TOLERANCE_S
 
 

@@ -26,15 +26,13 @@ from tracked_ems.prediction.base import Predictor
 from tracked_ems.prediction.params import PredictorParams, load_predictor_params
 from tracked_ems.prediction.registry import load_predictor
 from tracked_ems.ros import convert, topics
-from tracked_ems.ros.node import GraphNode, run_node
+from tracked_ems.ros.node import WATCHDOG_PERIOD_S, GraphNode, run_node
 from tracked_ems.ros.parameters import (
     DataclassParameters,
     NodeTiming,
     load_node_timing,
 )
 from tracked_ems_msgs.msg import SpeedProfile, VelocityForecast
-
-WATCHDOG_PERIOD_S = 0.02
 
 
 class VelocityPredictorNode(GraphNode):
