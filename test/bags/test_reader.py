@@ -214,7 +214,9 @@ def test_missing_required_topics(tmp_path: Path) -> None:
     write_bag(tmp_path / "partial", [m for m in input_messages(3.0) if m[0] != "/vehicle/battery"])
     with pytest.raises(ValueError) as exc:
         BagReader(tmp_path / "partial").require(INPUTS)
-    assert "missing required topics /vehicle/battery (bag has: " in one_line(exc)
+    text = one_line(exc)
+    assert "bag has no /vehicle/battery (sensor_msgs/msg/BatteryState); no other topic of that type (bag has: " in text
+    assert "/vehicle/odom (nav_msgs/msg/Odometry)" in text
 
 
 def test_required_topic_with_wrong_type(tmp_path: Path) -> None:
@@ -308,8 +310,8 @@ def test_non_bag_inputs(tmp_path: Path) -> None:
     cases = {
         csv: "not an MCAP file",
         empty: "empty file, not a bag",
-        db3: "a SQLite rosbag2 file; only MCAP bags are supported",
-        folder: "not a bag (no metadata.yaml and no .mcap file)",
+        db3: "a sqlite3 file, but not a rosbag2 bag (no topics and messages tables)",
+        folder: "not a bag (no metadata.yaml and no .mcap or .db3 file)",
         tmp_path / "missing": "no such file or folder",
     }
     for path, message in cases.items():
@@ -323,8 +325,8 @@ def test_bad_metadata(bag: Path, tmp_path: Path) -> None:
     copy = tmp_path / "copy"
     shutil.copytree(bag, copy)
     meta = copy / "metadata.yaml"
-    meta.write_text(meta.read_text().replace("storage_identifier: mcap", "storage_identifier: sqlite3"))
-    with pytest.raises(ValueError, match="storage 'sqlite3' is not supported"):
+    meta.write_text(meta.read_text().replace("storage_identifier: mcap", "storage_identifier: rosbag_v1"))
+    with pytest.raises(ValueError, match="storage 'rosbag_v1' is not supported, only MCAP and sqlite3"):
         BagReader(copy)
     meta.write_text("rosbag2_bagfile_information: [1, 2")
     with pytest.raises(ValueError, match="not a rosbag2 metadata file"):

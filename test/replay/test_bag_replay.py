@@ -183,7 +183,7 @@ def test_bad_bags_exit_2_with_one_line(tmp_path: Path, capfd: Capfd) -> None:
         writer.add_topic("/vehicle/odom", GRAPH_TOPICS["/vehicle/odom"])
     (tmp_path / "notes.txt").write_text("not a bag\n")
     cases = {
-        tmp_path / "no_battery": "missing required topics /vehicle/battery",
+        tmp_path / "no_battery": "bag has no /vehicle/battery (sensor_msgs/msg/BatteryState); no other topic",
         tmp_path / "empty": "bag has no messages",
         tmp_path / "wrong_type": "topic /vehicle/odom has type tracked_ems_msgs/msg/GensetSetpoint, expected",
         tmp_path / "notes.txt": "not an MCAP file",

@@ -351,15 +351,17 @@ class BagReader:
             have = ", ".join(f"{name} ({info.msgtype})" for name, info in sorted(topics.items())) or "none"
             return f"; no other topic of that type (bag has: {have})"
         names = [self._bag_names.get(name, name) for name in others]
-        return f"; it has {', '.join(names)} of that type: --remap {names[0]}:={topic}"
+        hint = f"--remap {names[0]}:={topic}"
+        if topic in topics:  # the bag's own topic of that name moves aside, or the two would clash
+            hint += f" --remap {self._bag_names.get(topic, topic)}:=/bag{topic}"
+        return f"; it has {', '.join(names)} of that type: {hint}"
 
     def _check_remap(self) -> dict[str, str]:
-        """Every remapped topic is in the bag, and no two end up with one name."""
+        """No two topics end up with one name; a remap of a topic the bag lacks is dropped, as
+        ``ros2 bag play`` does (one set of remaps serves a fleet's bags), and kept in ``unused_remap``."""
         stored = self.stored_topics
-        for name in self.remap:
-            if name not in stored:
-                raise InputError(f"{self.path}: --remap {name}:={self.remap[name]}: the bag has no topic {name} "
-                                 f"(it has: {', '.join(sorted(stored)) or 'none'})")  # fmt: skip
+        self.unused_remap = {name: ours for name, ours in self.remap.items() if name not in stored}
+        self.remap = {name: ours for name, ours in self.remap.items() if name in stored}
         owners: dict[str, str] = {}
         for name in stored:
             ours = self.remap.get(name, name)

@@ -11,8 +11,10 @@ topic_id, timestamp, data)`` and, since Iron, ``message_definitions(topic_type, 
 encoded_message_definition, ...)``, the schemas the MCAP side finds embedded.
 
 The file is opened read-only. A file that is no rosbag2 database is one ``InputError``
-line; one whose pages are damaged (a copy cut short) is read as far as SQLite can, the
-rest reported as a :class:`~tracked_ems.bags.mcap_records.Truncation`.
+line, and so is a copy cut short: unlike MCAP, whose records follow one another, SQLite's
+schema and indexes point to pages past the cut, and SQLite refuses the file at once
+("database disk image is malformed"). Damage SQLite only finds while reading the messages
+ends the readable part there (a :class:`~tracked_ems.bags.mcap_records.Truncation`).
 """
 
 from __future__ import annotations
@@ -72,7 +74,7 @@ def read_index(path: Path) -> Db3Index:
         try:
             tables = {row[0] for row in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         except sqlite3.DatabaseError as exc:
-            raise InputError(f"{path}: not a readable sqlite3 database ({exc})") from None
+            raise InputError(f"{path}: not a readable sqlite3 database, cut short or damaged ({exc})") from None
         if not {"topics", "messages"} <= tables:
             raise InputError(f"{path}: a sqlite3 file, but not a rosbag2 bag (no topics and messages tables)")
         try:

@@ -1,9 +1,12 @@
-"""``tracked-ems replay BAG --json OUT [--compare]``: the planner, predictor and EMS nodes,
-headless, on a bag's recorded inputs (tracked_ems.replay); writes the setpoints they
-would have sent and the metrics, and with ``--compare`` the difference to the setpoints
-recorded in the bag.
+"""``tracked-ems replay BAG [--remap FROM:=TO ...] --json OUT [--compare]``: the planner,
+predictor and EMS nodes, headless, on a bag's recorded inputs (tracked_ems.replay); writes
+the setpoints they would have sent and the metrics, and with ``--compare`` the difference
+to the setpoints recorded in the bag (a bag without any says there was nothing to compare).
+BAG is a rosbag2 bag, MCAP or sqlite3, split or not, or one ``.mcap`` / ``.db3`` file;
+``--remap /odom:=/vehicle/odom`` reads the bag's /odom as our /vehicle/odom.
 
-Exit status: 0 done (setpoints equal within tolerance with --compare); 1 --compare found
+Exit status: 0 done (setpoints equal within tolerance with --compare, or nothing recorded
+to compare); 1 --compare found
 differences, NaN or inf included (listed on stderr); 2 bad input, a message whose CDR does
 not decode included (one line on stderr naming the bag, topic and time; no JSON); 3 the
 bag is truncated or damaged (cut, a chunk CRC that fails, records that do not add up to
@@ -23,8 +26,15 @@ EXIT_TRUNCATED = 3
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("replay", help="replay a recorded MCAP bag offline through the EMS graph")
-    parser.add_argument("bag", help="bag folder (metadata.yaml + .mcap) or .mcap file")
+    parser = subparsers.add_parser("replay", help="replay a recorded rosbag2 bag offline through the EMS graph")
+    parser.add_argument("bag", help="bag folder (metadata.yaml + .mcap or .db3 files) or one .mcap or .db3 file")
+    parser.add_argument(
+        "--remap",
+        action="append",
+        default=[],
+        metavar="FROM:=TO",
+        help="read the bag's topic FROM as our TO, e.g. /odom:=/vehicle/odom (repeatable)",
+    )
     parser.add_argument("--json", required=True, help="output JSON: setpoints, metrics, comparison")
     parser.add_argument(
         "--compare", action="store_true", help="diff against the setpoints recorded in the bag"
@@ -55,29 +65,45 @@ def ros_args_from_sets(sets: list[str]) -> list[str]:
     return out
 
 
+def remaps_from_args(items: list[str]) -> dict[str, str]:
+    """``/odom:=/vehicle/odom`` -> {"/odom": "/vehicle/odom"}; a malformed or repeated one is an InputError."""
+    out: dict[str, str] = {}
+    for item in items:
+        bag_name, sep, ours = item.partition(":=")
+        if not sep or not bag_name or not ours or ":=" in ours:
+            raise InputError(f"--remap {item!r}: expected FROM:=TO (the bag's topic := ours)")
+        if bag_name in out:
+            raise InputError(f"--remap {item!r}: {bag_name} is remapped twice")
+        out[bag_name] = ours
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from tracked_ems.cli.common import write_json
     from tracked_ems.replay.compare import Tolerance, describe_comparison
-    from tracked_ems.replay.offline import replay_bag
+    from tracked_ems.replay.offline import NOTHING_TO_COMPARE, replay_bag
 
     tolerance = Tolerance()
     for name, value in (("engine_speed_rpm", args.tol_speed_rpm), ("generator_torque_nm", args.tol_torque_nm),
                         ("genset_power_w", args.tol_power_w)):  # fmt: skip
         if value is not None:
             tolerance = replace(tolerance, **{name: value})
-    result = replay_bag(
-        args.bag, ros_args=ros_args_from_sets(args.set), compare=args.compare, tolerance=tolerance
-    )
+    result = replay_bag(args.bag, ros_args=ros_args_from_sets(args.set), compare=args.compare, tolerance=tolerance,
+                        remap=remaps_from_args(args.remap))  # fmt: skip
     write_json(args.json, result.to_json())
     m = result.metrics()
     modes = ", ".join(f"{k} {v}" for k, v in m["modes"].items()) or "none"
     rtf = result.bag_span_s / result.loop_wall_s if result.loop_wall_s > 0 else float("inf")
     print(f"{args.bag}: {m['steps']} setpoints over {result.bag_span_s:.1f} s of bag ({modes}), "
           f"replayed at {rtf:.0f}x real time, wall {result.wall_s:.2f} s")  # fmt: skip
+    for name, ours in result.unused_remap.items():
+        print(f"note: --remap {name}:={ours} unused, the bag has no {name}")
     code = 0
-    if result.comparison is not None:
+    if result.comparison is not None and result.comparison["status"] == NOTHING_TO_COMPARE:
+        print(f"{NOTHING_TO_COMPARE}: the bag holds no setpoints")
+    elif result.comparison is not None:
         lines = describe_comparison(result.comparison)
         same = result.comparison["equal_within_tolerance"]
         print("\n".join(lines), file=sys.stdout if same else sys.stderr)

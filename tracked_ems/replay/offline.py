@@ -13,13 +13,19 @@ present), and for a speed-trace recording (no local path) the recorded speed pro
 which then comes from the vehicle side too. A recording with the energy planner's charge plans
 (/ems/charge_plan) feeds them to the EMS as recorded (the planner itself is not replayed); one
 without replays the EMS on its terminal cost, as it ran then.
+
+A field bag's own topic names are mapped onto ours with ``remap`` (the bag's name := ours, as
+``ros2 bag play --remap``); its rates are its own (each node acts on what arrives, the EMS
+decides once per control period of its clock, the bag's log time). A bag without recorded
+setpoints (only the vehicle's inputs) replays all the same; ``compare`` then reports that
+there was nothing to compare (``NOTHING_TO_COMPARE``) instead of failing.
 """
 
 from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,6 +58,8 @@ from tracked_ems.ros.topics import (
     message_class,
 )
 
+NOTHING_TO_COMPARE = "nothing recorded to compare"
+
 
 @dataclass
 class ReplayResult:
@@ -65,6 +73,8 @@ class ReplayResult:
     truncation: str = ""
     warnings: dict[str, int] = field(default_factory=dict)
     comparison: dict[str, Any] | None = None
+    remap: dict[str, str] = field(default_factory=dict)
+    unused_remap: dict[str, str] = field(default_factory=dict)  # of topics the bag does not have
 
     def metrics(self) -> dict[str, Any]:
         solve = np.array([float(d.solve_time_s) for d in self.decisions]) if self.decisions else np.zeros(0)
@@ -90,6 +100,8 @@ class ReplayResult:
         }
         out: dict[str, Any] = {
             "bag": self.bag,
+            "remap": self.remap,
+            "remap_unused": self.unused_remap,
             "truncated": self.truncation or None,
             "inputs": self.inputs,
             "duration_s": self.bag_span_s,
@@ -116,14 +128,19 @@ def replay_inputs(reader: BagReader) -> tuple[str, ...]:
     return tuple(chosen)
 
 
+def has_recorded_setpoints(reader: BagReader) -> bool:
+    info = reader.topics.get(TOPIC_SETPOINT)
+    return info is not None and info.message_count > 0
+
+
 def _check_inputs(reader: BagReader, compare: bool) -> tuple[str, ...]:
-    """The bag has what the replay needs (and the setpoints to compare with); its input topics."""
+    """The bag has what the replay needs (and recorded setpoints, if any, of their type); its input topics."""
     required = {t: GRAPH_TOPICS[t] for t in REQUIRED_INPUT_TOPICS if t != TOPIC_PATH}
     if TOPIC_PROFILE not in reader.topics or TOPIC_PATH in reader.topics:
         required[TOPIC_PATH] = GRAPH_TOPICS[TOPIC_PATH]
+    if compare and has_recorded_setpoints(reader):
+        required[TOPIC_SETPOINT] = GRAPH_TOPICS[TOPIC_SETPOINT]
     reader.require(required)
-    if compare:
-        reader.require({TOPIC_SETPOINT: GRAPH_TOPICS[TOPIC_SETPOINT]})
     inputs = replay_inputs(reader)
     for topic in inputs:
         if reader.topics[topic].msgtype != GRAPH_TOPICS[topic]:
@@ -143,10 +160,12 @@ def replay_bag(
     ros_args: Sequence[str] = (),
     compare: bool = False,
     tolerance: Tolerance | None = None,
+    remap: Mapping[str, str] | None = None,
 ) -> ReplayResult:
-    """Replay ``path`` through the headless graph; with ``compare`` also diff the setpoints."""
+    """Replay ``path`` (its topics renamed by ``remap``, the bag's name -> ours) through the
+    headless graph; with ``compare`` also diff the setpoints, if the bag recorded any."""
     started = time.perf_counter()
-    reader = BagReader(path)
+    reader = BagReader(path, remap)
     inputs = _check_inputs(reader, compare)
     classes = {t: message_class(GRAPH_TOPICS[t]) for t in inputs}
     counts = dict.fromkeys(inputs, 0)
@@ -178,9 +197,15 @@ def replay_bag(
         loop_wall_s=loop_wall,
         truncation=reader.truncation_note(),
         warnings=warnings,
+        remap=dict(reader.remap),
+        unused_remap=dict(reader.unused_remap),
     )
-    if compare:
+    if compare and has_recorded_setpoints(reader):
         recorded = recorded_setpoints(reader.raw_messages([TOPIC_SETPOINT]), reader.path)
-        result.comparison = compare_setpoints(recorded, setpoints, tolerance or Tolerance())
+        result.comparison = {"status": "compared",
+                             **compare_setpoints(recorded, setpoints, tolerance or Tolerance())}  # fmt: skip
+    elif compare:
+        result.comparison = {"status": NOTHING_TO_COMPARE, "recorded": 0, "replayed": len(setpoints),
+                             "equal_within_tolerance": None}  # fmt: skip
     result.wall_s = time.perf_counter() - started
     return result
