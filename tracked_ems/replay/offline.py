@@ -33,7 +33,6 @@ from typing import Any
 import numpy as np
 
 from tracked_ems.bags.reader import BagReader
-from tracked_ems.errors import InputError
 from tracked_ems.replay.compare import (
     SETPOINT_FIELDS,
     Tolerance,
@@ -142,11 +141,8 @@ def _check_inputs(reader: BagReader, compare: bool) -> tuple[str, ...]:
         required[TOPIC_SETPOINT] = GRAPH_TOPICS[TOPIC_SETPOINT]
     reader.require(required)
     inputs = replay_inputs(reader)
-    for topic in inputs:
-        if reader.topics[topic].msgtype != GRAPH_TOPICS[topic]:
-            raise InputError(
-                f"{reader.path}: topic {topic} has type {reader.topics[topic].msgtype}, expected {GRAPH_TOPICS[topic]}"
-            )
+    topics = reader.topics
+    reader.require({t: GRAPH_TOPICS[t] for t in inputs if topics[t].message_count})  # the optional ones too
     return inputs
 
 
