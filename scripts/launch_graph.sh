@@ -10,7 +10,7 @@
 # --vehicle: no plant_sim; wall-clock time (use_sim_time false) against the vehicle stack's topics
 #   (README "Vehicle interface"); runs until SIGINT/SIGTERM or a node dies.
 # --single-process: speed_planner, velocity_predictor, energy_planner and ems in one process
-#   (ems_stack, a multi-threaded executor), same topics and parameters.
+#   (ems_stack, one executor), same topics and parameters.
 # --remap /vehicle/odom:=/odom: renames a topic for every node, as ROS remapping (repeatable).
 # --no-autostart: the managed nodes stay unconfigured for an external lifecycle manager (their
 #   change_state services); by default lifecycle_manager configures them, then activates them, in

@@ -24,7 +24,7 @@ spins the executor; a node whose loop is its own, like a bag player, overrides i
 ``stop``); ``close`` for the work at shutdown (flush and close a bag); destroyed; exit with
 ``exit_code``. An InputError escaping ``spin`` (a bag damaged past its summary) ends the node
 with exit 2 and the message in the log. ``run_nodes`` does the same for several nodes in one
-process on a multi-threaded executor (``--single-process``)."""
+process on one executor (``--single-process``)."""
 
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -330,8 +330,11 @@ class GraphNode(LifecycleNode):
         if now - self._last_warned.get(key, -1e18) >= WARN_THROTTLE_S:
             self._last_warned[key] = now
             suppressed = self.counters[f"warnings.{key}"] - 1
-            log = self.log.error if error else self.log.warning
-            log(message + (f" ({suppressed} earlier)" if suppressed else ""))
+            text = message + (f" ({suppressed} earlier)" if suppressed else "")
+            if error:  # two call sites: rclpy refuses one call site logging at two severities
+                self.log.error(text)
+            else:
+                self.log.warning(text)
 
     def bad_input(self, topic: str, exc: Exception) -> None:
         self.warn(f"input {topic}", f"ignoring bad message on {topic}: {exc}")
@@ -599,15 +602,18 @@ def _start_nodes(factories: Sequence[Callable[[], GraphNode]], argv: Sequence[st
 
 
 def run_nodes(factories: Sequence[Callable[[], GraphNode]], args: list[str] | None = None) -> int:
-    """The nodes in this process on one multi-threaded executor (each node's callbacks one at a time,
-    in its default mutually exclusive group; the nodes side by side), until a signal or until every
-    node finished (shut down); the highest exit code."""
+    """The nodes in this process on one executor, until a signal or until every node finished (shut
+    down); the highest exit code."""
     argv = list(sys.argv if args is None else args)
     started = _start_nodes(factories, argv)
     if isinstance(started, int):
         return started
     stop = STOP
-    executor = MultiThreadedExecutor(num_threads=len(started))
+    # One thread, not rclpy's MultiThreadedExecutor: that one took a node's ready callbacks out of
+    # their arrival order across its subscriptions (a forecast made before the profile of its
+    # instant: decisions skipped or changed in the live replay test, 13-42 of 60) and cost more CPU
+    # (16 % vs 12 % of a core at 1x); the four nodes' work is ~5 ms per control period.
+    executor = SingleThreadedExecutor()
     for node in started:
         executor.add_node(node)
     try:

@@ -1,8 +1,8 @@
 """ems_stack: the EMS side in one process (``launch_graph.sh --single-process``): speed_planner,
 velocity_predictor, energy_planner and ems, on the same topics with the same parameters, each its
-own lifecycle node (``change_state`` works as with separate processes) on one multi-threaded
-executor. One interpreter, one copy of numpy and the model: the footprint the vehicle computer
-pays (``tracked-ems bench``, ``footprint.*``).
+own lifecycle node (``change_state`` works as with separate processes) on one executor
+(single-threaded: tracked_ems.ros.node.run_nodes says why). One interpreter, one copy of numpy
+and the model: the footprint the vehicle computer pays (``tracked-ems bench``, ``footprint.*``).
 
 ROS arguments apply to every node in the process: ``--params-file`` sections and
 ``-p NODE:PARAM:=VALUE`` rules are per node by name, ``-r FROM:=TO`` renames a topic for all.
