@@ -68,15 +68,18 @@ class Listener:
 
 class WallClockFeed:
     """The EMS's inputs (odometry, battery, genset state, a forecast) once a second of wall time, from
-    the listener's node: an EMS started with ``use_sim_time:=false`` decides on them."""
+    the listener's node: an EMS started with ``use_sim_time:=false`` decides on them. ``moving``: the
+    odometry's position advances 3 m a second (an energy planner places the vehicle on its route);
+    ``extra``: more topics to publish on (``self.pubs``)."""
 
-    def __init__(self, listener: Listener) -> None:
+    def __init__(self, listener: Listener, extra: tuple[str, ...] = (), moving: bool = False) -> None:
         from rclpy.clock import Clock
 
         from tracked_ems.ros import topics
 
         self.listener, self.clock, self.sent_s = listener, Clock(), -1e9
-        fed = (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_FORECAST)
+        self.x_m, self.moving = 0.0, moving
+        fed = (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_FORECAST, *extra)
         self.pubs = {t: listener.node.create_publisher(topics.message_class(topics.GRAPH_TOPICS[t]), t,
                                                        topics.qos_of(t)) for t in fed}
 
@@ -90,8 +93,10 @@ class WallClockFeed:
         now = self.clock.now().nanoseconds * 1e-9
         if now - self.sent_s >= 1.0:
             self.sent_s = now
+            if self.moving:
+                self.x_m += 3.0
             if with_odom:
-                self.pubs[topics.TOPIC_ODOM].publish(convert.odom_msg(now, 0.0, 0.0, 0.0, 3.0, 0.0, "map",
+                self.pubs[topics.TOPIC_ODOM].publish(convert.odom_msg(now, self.x_m, 0.0, 0.0, 3.0, 0.0, "map",
                                                                       "base_link"))
             self.pubs[topics.TOPIC_BATTERY].publish(convert.battery_msg(now, 0.7, 650.0, 5000.0, 96.0))
             self.pubs[topics.TOPIC_GENSET_STATE].publish(convert.genset_state_msg(

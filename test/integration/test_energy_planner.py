@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from graph_helpers import Listener, assert_setpoints_inside_limits, diagnostics, node_cmd
+from graph_helpers import Listener, WallClockFeed, assert_setpoints_inside_limits, diagnostics, node_cmd
 from helpers import wait_for
 
 pytestmark = pytest.mark.integration
@@ -82,36 +82,14 @@ def test_energy_planner_killed_then_restarted(start_proc) -> None:  # type: igno
         listener.close()
 
 
-class Peer:
+class Peer(WallClockFeed):
     """The test as the vehicle and autonomy stack on wall-clock time: vehicle state and a forecast at
-    1 Hz to the EMS and the energy planner, routes and charge plans on demand."""
+    1 Hz to the EMS and the energy planner (the vehicle moving), routes and charge plans on demand."""
 
     def __init__(self, listener: Listener) -> None:
-        from rclpy.clock import Clock
-
         from tracked_ems.ros import topics
 
-        self.listener, self.clock, self.x_m = listener, Clock(), 0.0
-        fed = (topics.TOPIC_ODOM, topics.TOPIC_BATTERY, topics.TOPIC_GENSET_STATE, topics.TOPIC_FORECAST,
-               topics.TOPIC_ROUTE, topics.TOPIC_CHARGE_PLAN)
-        self.pubs = {t: listener.node.create_publisher(topics.message_class(topics.GRAPH_TOPICS[t]), t,
-                                                       topics.qos_of(t)) for t in fed}
-        self.sent_s = -1e9
-
-    def feed(self) -> None:
-        from tracked_ems.ros import convert, topics
-
-        now = self.clock.now().nanoseconds * 1e-9
-        if now - self.sent_s >= 1.0:
-            self.sent_s = now
-            self.x_m += 3.0
-            self.pubs[topics.TOPIC_ODOM].publish(convert.odom_msg(now, self.x_m, 0.0, 0.0, 3.0, 0.0, "map", "base"))
-            self.pubs[topics.TOPIC_BATTERY].publish(convert.battery_msg(now, 0.7, 650.0, 5000.0, 96.0))
-            self.pubs[topics.TOPIC_GENSET_STATE].publish(convert.genset_state_msg(
-                convert.GensetSample(now, 2000.0, 100.0, 95.0, 3.0, 18000.0)))
-            self.pubs[topics.TOPIC_FORECAST].publish(convert.forecast_msg(convert.ForecastSample(
-                now, "test", 1.0, 3.0, np.full(5, 3.0), np.zeros(0))))
-        self.listener.spin()
+        super().__init__(listener, (topics.TOPIC_ROUTE, topics.TOPIC_CHARGE_PLAN), moving=True)
 
     def route(self, length_m: float, frame_id: str = "map") -> Any:
         from tracked_ems.planning.route import Route

@@ -33,7 +33,7 @@ def register(subparsers: Any) -> None:
         action="append",
         default=[],
         metavar="FROM:=TO",
-        help="read the bag's topic FROM as our TO, e.g. /odom:=/vehicle/odom (repeatable)",
+        help="read the bag's topic FROM as our topic TO (repeatable; a missing input's error names the --remap)",
     )
     parser.add_argument("--json", required=True, help="output JSON: setpoints, metrics, comparison")
     parser.add_argument(

@@ -6,7 +6,7 @@ rosbags dataclasses of the same types alike (offline bag replay uses them); they
 points, ...). ``*_msg`` functions build rclpy messages for the live nodes.
 
 Conventions on the wire (DESIGN.md "Topics", SI units):
-- ``/vehicle/odom``: twist.linear.x = speed along the path (>= 0), twist.angular.z = yaw rate.
+- ``/vehicle/odom``: twist.linear.x = signed speed along the path (< 0 reversing), twist.angular.z = yaw rate.
   The plant simulator publishes the yaw rate averaged over the step that just ended.
 - ``/vehicle/battery``: percentage = SOC (0..1), voltage = terminal voltage, current < 0 while
   discharging (sensor_msgs convention), so the battery's output power is -voltage * current.
