@@ -21,6 +21,15 @@ STORAGES = ("mcap", "sqlite3")
 SUFFIXES = ("*.mcap", "*.db3")
 
 
+def is_bag(spec: str | Path) -> bool:
+    """``spec`` names a bag (not a CSV): a folder with a metadata.yaml or a storage file, a .mcap or
+    .db3 file, or a metadata.yaml."""
+    path = Path(spec)
+    if path.is_dir():
+        return (path / "metadata.yaml").is_file() or any(any(path.glob(pattern)) for pattern in SUFFIXES)
+    return path.suffix in (".mcap", ".db3") or path.name == "metadata.yaml"
+
+
 def storage_files(path: Path) -> list[Path]:
     """The storage files of the bag at ``path``, in reading order."""
     if not path.exists():

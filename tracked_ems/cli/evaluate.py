@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tracked_ems.cli.options import add_remap_option, remaps_from_args
+
 FIG12_STRATEGIES = ("rule", "mpc_cnn_lstm", "global_dp")
 
 
@@ -19,8 +21,9 @@ def register(subparsers: Any) -> None:
         "--scenario",
         nargs="+",
         default=["proving_ground", "stop_and_go"],
-        help="scenario CSVs or bundled names (default: both bundled scenarios)",
+        help="scenario CSVs, bags (each its recorded drive) or bundled names (default: both bundled scenarios)",
     )
+    add_remap_option(parser, "a bag scenario's")
     parser.add_argument("--json", required=True, help="output JSON")
     parser.add_argument("--plots", default=None, help="folder for the PNG figures")
     parser.add_argument("--seed", type=int, default=0)
@@ -56,15 +59,15 @@ def format_sweep(sweep: dict[str, dict[int, dict[str, float]]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tracked_ems.cli.common import write_json
+    from tracked_ems.cli.common import load_scenario_spec, write_json
     from tracked_ems.experiments.strategy_eval import horizon_sweep, score_scenario
     from tracked_ems.model.powertrain import load_powertrain
     from tracked_ems.report.plots import plot_operating_points, plot_soc
-    from tracked_ems.sim.scenario import load_scenario
 
     started = time.perf_counter()
     powertrain = load_powertrain()
-    scenarios = [load_scenario(spec) for spec in args.scenario]  # fail fast on a bad file
+    remap = remaps_from_args(args.remap)
+    loaded = [load_scenario_spec(spec, remap) for spec in args.scenario]  # fail fast on a bad file
     payload: dict[str, Any] = {
         "scenarios": {},
         "notes": {
@@ -74,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
             "ecms": "equivalence factor tuned per scenario for SOC_final = SOC_initial",
         },
     }
-    for scenario in scenarios:
+    for scenario, from_bag in loaded:
 
         def progress(message: str, name: str = scenario.name) -> None:
             print(f"[{name}] {message}", file=sys.stderr)
@@ -91,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
             "duration_s": score.drive.duration_s,
             "distance_m": score.drive.distance_m,
             "strategies": table,
+            **({"derived_from_bag": from_bag} if from_bag else {}),
         }
         print(format_table(scenario.name, table))
         if args.horizon_sweep:

@@ -19,6 +19,7 @@ import argparse
 import sys
 from typing import Any
 
+from tracked_ems.cli.options import add_remap_option, remaps_from_args
 from tracked_ems.errors import InputError
 
 EXIT_DIFFERENT = 1
@@ -28,13 +29,7 @@ EXIT_TRUNCATED = 3
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser("replay", help="replay a recorded rosbag2 bag offline through the EMS graph")
     parser.add_argument("bag", help="bag folder (metadata.yaml + .mcap or .db3 files) or one .mcap or .db3 file")
-    parser.add_argument(
-        "--remap",
-        action="append",
-        default=[],
-        metavar="FROM:=TO",
-        help="read the bag's topic FROM as our topic TO (repeatable; a missing input's error names the --remap)",
-    )
+    add_remap_option(parser)
     parser.add_argument("--json", required=True, help="output JSON: setpoints, metrics, comparison")
     parser.add_argument(
         "--compare", action="store_true", help="diff against the setpoints recorded in the bag"
@@ -62,19 +57,6 @@ def ros_args_from_sets(sets: list[str]) -> list[str]:
         if not node or not sep or ":=" not in assignment or assignment.startswith(":="):
             raise InputError(f"--set {item!r}: expected NODE:PARAM:=VALUE")
         out += ["-p", item]
-    return out
-
-
-def remaps_from_args(items: list[str]) -> dict[str, str]:
-    """``/odom:=/vehicle/odom`` -> {"/odom": "/vehicle/odom"}; a malformed or repeated one is an InputError."""
-    out: dict[str, str] = {}
-    for item in items:
-        bag_name, sep, ours = item.partition(":=")
-        if not sep or not bag_name or not ours or ":=" in ours:
-            raise InputError(f"--remap {item!r}: expected FROM:=TO (the bag's topic := ours)")
-        if bag_name in out:
-            raise InputError(f"--remap {item!r}: {bag_name} is remapped twice")
-        out[bag_name] = ours
     return out
 
 

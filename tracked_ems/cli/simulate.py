@@ -7,6 +7,7 @@ import math
 import time
 from typing import Any
 
+from tracked_ems.cli.options import add_remap_option, remaps_from_args
 from tracked_ems.errors import InputError
 
 
@@ -14,7 +15,9 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "simulate", help="run one EMS strategy on a scenario (offline closed loop)"
     )
-    parser.add_argument("--scenario", default="default", help="path or speed-trace CSV, or 'default'")
+    parser.add_argument("--scenario", default="default",
+                        help="path or speed-trace CSV, a bag (its odometry as the trace), or 'default'")
+    add_remap_option(parser, "a bag scenario's")
     parser.add_argument("--strategy", required=True, choices=("rule", "mpc", "ecms", "global-dp"))
     parser.add_argument(
         "--predictor",
@@ -37,7 +40,7 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from tracked_ems.cli.common import write_json
+    from tracked_ems.cli.common import load_scenario_spec, write_json
     from tracked_ems.ems.controller import plan_horizon_steps
     from tracked_ems.ems.dp import load_dp_grid
     from tracked_ems.ems.mpc import MpcParams, check_mpc_size, load_mpc_params
@@ -46,7 +49,6 @@ def run(args: argparse.Namespace) -> int:
     from tracked_ems.prediction.params import PREDICTOR_NAMES
     from tracked_ems.sim.drivers import drive_scenario
     from tracked_ems.sim.report import write_trace_csv
-    from tracked_ems.sim.scenario import load_scenario
     from tracked_ems.sim.strategies import ORACLE, run_strategy
 
     started = time.perf_counter()
@@ -66,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         if horizon_steps is not None:
             mpc_params = dataclasses.replace(mpc_params, horizon_steps=horizon_steps)  # checks its range
         check_mpc_size(mpc_params, load_dp_grid(), load_powertrain(), dt_s)
-    scenario = load_scenario(args.scenario)
+    scenario, from_bag = load_scenario_spec(args.scenario, remaps_from_args(args.remap))
     plan_steps = plan_horizon_steps(mpc_horizon_steps=horizon_steps)
     drive = drive_scenario(scenario, dt_s=dt_s, horizon_steps=plan_steps, seed=args.seed)
     result = run_strategy(drive, args.strategy, load_powertrain(), args.predictor, horizon_steps, args.cost)
@@ -74,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
     summary["loop_wall_s"] = summary["wall_s"]
     summary["wall_s"] = time.perf_counter() - started
     summary["seed"] = args.seed
+    if from_bag:
+        summary["derived_from_bag"] = from_bag
     write_json(args.json, summary)
     if args.trace:
         write_trace_csv(result, args.trace)

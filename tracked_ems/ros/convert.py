@@ -129,6 +129,15 @@ def yaw_from_quaternion(z: float, w: float) -> float:
     return 2.0 * math.atan2(z, w)
 
 
+def grade_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Uphill-positive grade of an orientation (REP-103: x forward, z up; a positive pitch is nose down)."""
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (math.isfinite(norm) and norm > 0.0):
+        raise InputError(f"orientation ({x}, {y}, {z}, {w}) is not a rotation")
+    sin_pitch = 2.0 * (w * y - z * x) / (norm * norm)
+    return -math.asin(min(max(sin_pitch, -1.0), 1.0))
+
+
 # ------------------------------------------------------------------ local path
 @dataclass(frozen=True)
 class PathSample:
@@ -170,6 +179,11 @@ def path_from_msg(msg: Any) -> PathSample:
     y_m = _floats([pose.pose.position.y for pose in poses], "path.poses.y")
     t_s = stamp_to_s(msg.header.stamp)
     return PathSample(t_s, str(msg.header.frame_id), x_m, y_m, max(t_s, stamp_to_s(poses[0].header.stamp)))
+
+
+def path_heights_m(msg: Any) -> FloatArray:
+    """The poses' z of a local path (a map's height, where the stack sends one)."""
+    return _floats([pose.pose.position.z for pose in msg.poses], "path.poses.z")
 
 
 @dataclass(frozen=True)

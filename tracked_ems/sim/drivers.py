@@ -41,11 +41,18 @@ from tracked_ems.sim.motion import (
     track_speed,
     traction_limit_mps2,
 )
-from tracked_ems.sim.scenario import MAX_PATH_LENGTH_M, PathScenario, Scenario, TraceScenario
+from tracked_ems.sim.scenario import (
+    MAX_CURVATURE_1PM,
+    MAX_PATH_LENGTH_M,
+    PathScenario,
+    Scenario,
+    TraceScenario,
+)
 
 FloatArray = NDArray[np.float64]
 
 TRACE_STANDSTILL_CREEP_M = STANDSTILL_CREEP_M  # arc length a trace route adds per standing step
+TRACE_MIN_TURN_SPEED_MPS = 0.2  # below this mean speed a trace's yaw rate gives no curvature (a pivot turn)
 
 
 @dataclass(frozen=True)
@@ -430,9 +437,12 @@ class TraceDriver:
             raise InputError(f"need dt_s > 0 and horizon_steps >= 1, got {dt_s}, {horizon_steps}")
         self.scenario = scenario
         self.planner_params = planner_params if planner_params is not None else load_planner_params()
-        # a recorded trace already holds the driver's reactions: no extra obstacles
+        # a recorded trace already holds the driver's reactions: no extra obstacles; a measured one
+        # (a bag's, with the rolling resistance the vehicle met) holds the terrain too
         params = driver_params if driver_params is not None else load_driver_params()
         self.params = replace(params, obstacle_rate_per_km=0.0)
+        if scenario.measured:
+            self.params = replace(self.params, terrain_resistance_variation=0.0, accel_noise_mps2=0.0)
         self.vehicle = vehicle if vehicle is not None else load_powertrain_params().vehicle
         self.dt_s, self.horizon_steps = dt_s, horizon_steps
         t0 = float(scenario.time_s[0])
@@ -441,11 +451,22 @@ class TraceDriver:
         intention = np.interp(grid, scenario.time_s, scenario.speed_mps)
         self.intention_mps = np.minimum(intention, self.planner_params.v_max_mps)
         self.intention_mps[self.n_steps :] = self.intention_mps[self.n_steps]
-        self.grade_at_step_rad = np.interp(grid[:-1] + 0.5 * dt_s, scenario.time_s, scenario.grade_rad)
-        length = float(np.sum(self.intention_mps) * dt_s) * 1.2 + 100.0
-        s_points = np.array([0.0, length])
-        zeros = np.zeros(2)
-        rolling = np.full(2, self.vehicle.rolling_resistance)
+        middle = grid[:-1] + 0.5 * dt_s
+        self.grade_at_step_rad = np.interp(middle, scenario.time_s, scenario.grade_rad)
+        self.yaw_at_step_radps = (np.zeros(middle.size) if scenario.yaw_rate_radps is None
+                                  else np.interp(middle, scenario.time_s, scenario.yaw_rate_radps))
+        self.curvature_at_step_1pm = (None if scenario.curvature_1pm is None
+                                      else np.interp(middle, scenario.time_s, scenario.curvature_1pm))
+        # the terrain along the intention's distance; a measured trace's rolling resistance at its samples
+        s_grid = np.concatenate([[0.0], np.cumsum(self.intention_mps[:-1] * dt_s)])
+        length = float(s_grid[-1]) * 1.2 + 100.0
+        if scenario.rolling_resistance is None:
+            s_points, rolling = np.array([0.0, length]), np.full(2, self.vehicle.rolling_resistance)
+        else:
+            s_points = np.append(s_grid + TRACE_STANDSTILL_CREEP_M * np.arange(s_grid.size), length)
+            rolling = np.interp(grid, scenario.time_s, scenario.rolling_resistance)
+            rolling = np.append(rolling, rolling[-1])
+        zeros = np.zeros(s_points.size)
         self.terrain = build_terrain(
             s_points, zeros, rolling, zeros, self.params, np.random.default_rng(seed)
         )
@@ -485,7 +506,7 @@ class TraceDriver:
         )
         v_end = result.v_end_mps
         s0, s1 = state.s_m, result.s_end_m
-        kappa = 0.0
+        kappa = self._curvature_1pm(k, 0.5 * (state.v_mps + v_end))
         return DriveState(
             t_s=state.t_s + dt,
             s_m=s1,
@@ -496,8 +517,17 @@ class TraceDriver:
             grade_rad=grade,
             rolling_resistance=terrain.mean_over(terrain.rolling_resistance, s0, s1),
             curvature_1pm=kappa,
-            yaw_rate_radps=0.0,
+            yaw_rate_radps=kappa * 0.5 * (state.v_mps + v_end),
         )
+
+    def _curvature_1pm(self, k: int, v_mean_mps: float) -> float:
+        """Curvature over step ``k``: the trace's, else its yaw rate over the mean speed (0 standing: the
+        plant's steering power is the mean speed times the curvature)."""
+        if self.curvature_at_step_1pm is not None:
+            return float(self.curvature_at_step_1pm[k])
+        if v_mean_mps < TRACE_MIN_TURN_SPEED_MPS:
+            return 0.0
+        return float(np.clip(self.yaw_at_step_radps[k] / v_mean_mps, -MAX_CURVATURE_1PM, MAX_CURVATURE_1PM))
 
     def max_steps(self) -> int:
         return self.n_steps + 1
@@ -512,7 +542,10 @@ class TraceDriver:
         ds = 0.5 * (v[1:] + v[:-1]) * self.dt_s
         s = np.concatenate([[0.0], np.cumsum(np.maximum(ds, TRACE_STANDSTILL_CREEP_M))])
         grade = np.append(self.grade_at_step_rad[:self.n_steps], self.grade_at_step_rad[max(self.n_steps - 1, 0)])
-        return Route(self.scenario.name, s, np.zeros(s.size), grade[:s.size], None, schedule_t_s=t,
+        v_mean = np.append(0.5 * (v[1:] + v[:-1]), v[-1])
+        kappa = np.array([self._curvature_1pm(k, float(v_mean[k])) for k in range(min(self.n_steps, s.size))])
+        kappa = np.append(kappa, kappa[-1] if kappa.size else 0.0)[:s.size]
+        return Route(self.scenario.name, s, kappa, grade[:s.size], None, schedule_t_s=t,
                      x_m=s.copy(), y_m=np.zeros(s.size))  # along x, as the vehicle reports a trace
 
 

@@ -9,6 +9,7 @@ Trace CSV columns: ``time_s, speed_m_s`` and optionally ``grade`` (rise over run
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -55,15 +56,29 @@ class PathScenario:
         return int(self.x_m.size)
 
 
+MAX_YAW_RATE_RADPS = 10.0  # |yaw rate| of a trace sample (a pivot turn is about 1 rad/s)
+MAX_CURVATURE_1PM = 10.0  # |curvature| of a trace sample (a 0.1 m radius)
+ROLLING_RESISTANCE_RANGE = (0.0, 1.0)  # of a path point or a trace sample
+
+
 @dataclass(frozen=True)
 class TraceScenario:
-    """A recorded speed trace: the driving intention over time."""
+    """A recorded speed trace: the driving intention over time.
+
+    A drive recorded in a bag (:mod:`tracked_ems.replay.scenario`) carries more, per sample, each
+    None when not known: the yaw rate, the curvature of the path where the vehicle was, and the
+    rolling resistance it met (estimated from the measured power). ``measured``: the samples hold
+    the terrain already, so the driver adds none of its own."""
 
     name: str
     time_s: FloatArray
     speed_mps: FloatArray
     grade_rad: FloatArray
     source: str
+    yaw_rate_radps: FloatArray | None = None
+    curvature_1pm: FloatArray | None = None
+    rolling_resistance: FloatArray | None = None
+    measured: bool = False
 
     @property
     def duration_s(self) -> float:
@@ -130,23 +145,58 @@ def _path_scenario(path: Path, table: Table) -> PathScenario:
 
 
 def _trace_scenario(path: Path, table: Table) -> TraceScenario:
-    time_s = table.column("time_s")
     speed = table.column("speed_m_s" if "speed_m_s" in table else "speed_mps")
+    grade = table.column("grade") if "grade" in table else np.zeros(table.column("time_s").size)
+    if np.any(np.abs(grade) >= 1.0):
+        raise InputError(f"{path}: grade (rise over run) must be within +-1, i.e. +-45 deg (is it in percent?)")
+    return trace_scenario(path.stem, table.column("time_s"), speed, np.arctan(grade), str(path),
+                          where=lambda i: f"{path}, line {table.lines[i]}", speed_name="speed_m_s")
+
+
+def trace_scenario(name: str, time_s: FloatArray, speed_mps: FloatArray, grade_rad: FloatArray, source: str, *,
+                   where: Callable[[int], str], speed_name: str = "speed", yaw_rate_radps: FloatArray | None = None,
+                   curvature_1pm: FloatArray | None = None, rolling_resistance: FloatArray | None = None,
+                   measured: bool = False) -> TraceScenario:
+    """A checked speed trace, from a CSV or a bag alike; ``where(i)`` names sample ``i`` in an error."""
     if time_s.size < 2:
-        raise InputError(f"{path}: a speed trace needs at least 2 samples, got {time_s.size}")
+        raise InputError(f"{source}: a speed trace needs at least 2 samples, got {time_s.size}")
+    if time_s.size > MAX_POINTS:
+        raise InputError(f"{source}: {time_s.size} samples, more than {MAX_POINTS}")
+    columns = {"time_s": time_s, speed_name: speed_mps, "grade": grade_rad, "yaw rate": yaw_rate_radps,
+               "curvature": curvature_1pm, "rolling resistance": rolling_resistance}
+    for label, column in columns.items():
+        if column is None:
+            continue
+        if column.shape != time_s.shape:
+            raise InputError(f"{source}: {label} has {column.size} samples, time_s {time_s.size}")
+        bad = ~np.isfinite(column)
+        if bad.any():
+            raise InputError(f"{where(int(np.argmax(bad)))}: {label} is {column[int(np.argmax(bad))]}")
     late = np.abs(time_s) > MAX_TIME_S
     if late.any():
-        raise InputError(f"{path}, line {table.lines[int(np.argmax(late))]}: |time_s| must be <= {MAX_TIME_S:g} s")
+        raise InputError(f"{where(int(np.argmax(late)))}: |time_s| must be <= {MAX_TIME_S:g} s")
     steps = np.diff(time_s)
     if np.any(steps <= 0):
-        line = table.lines[int(np.argmax(steps <= 0)) + 1]
-        raise InputError(f"{path}, line {line}: time_s must increase strictly")
+        raise InputError(f"{where(int(np.argmax(steps <= 0)) + 1)}: time_s must increase strictly")
     duration = float(time_s[-1] - time_s[0])
     if duration > MAX_DURATION_S:
-        raise InputError(f"{path}: the trace spans {duration:.0f} s, more than {MAX_DURATION_S:g} s")
-    if np.any((speed < 0) | (speed > MAX_SPEED_MPS)):
-        raise InputError(f"{path}: speed_m_s must be >= 0 and <= {MAX_SPEED_MPS:g} m/s")
-    grade = np.arctan(table.column("grade")) if "grade" in table else np.zeros_like(time_s)
-    if np.any(np.abs(grade) >= MAX_GRADE_RAD):
-        raise InputError(f"{path}: grade (rise over run) must be within +-1, i.e. +-45 deg (is it in percent?)")
-    return TraceScenario(path.stem, time_s, speed, grade, str(path))
+        raise InputError(f"{source}: the trace spans {duration:.0f} s, more than {MAX_DURATION_S:g} s")
+    _within(speed_mps, 0.0, MAX_SPEED_MPS, f"{speed_name} must be >= 0 and <= {MAX_SPEED_MPS:g} m/s", where)
+    _within(np.abs(grade_rad), 0.0, MAX_GRADE_RAD, "grade must be within +-45 deg", where, open_hi=True)
+    if yaw_rate_radps is not None:
+        _within(np.abs(yaw_rate_radps), 0.0, MAX_YAW_RATE_RADPS,
+                f"|yaw rate| must be <= {MAX_YAW_RATE_RADPS:g} rad/s", where)
+    if curvature_1pm is not None:
+        _within(np.abs(curvature_1pm), 0.0, MAX_CURVATURE_1PM, f"|curvature| must be <= {MAX_CURVATURE_1PM:g} 1/m",
+                where)
+    if rolling_resistance is not None:
+        _within(rolling_resistance, *ROLLING_RESISTANCE_RANGE, "rolling resistance must be in [0, 1]", where)
+    return TraceScenario(name, time_s, speed_mps, grade_rad, source, yaw_rate_radps, curvature_1pm,
+                         rolling_resistance, measured)
+
+
+def _within(values: FloatArray, lo: float, hi: float, message: str, where: Callable[[int], str],
+            open_hi: bool = False) -> None:
+    bad = (values < lo) | ((values >= hi) if open_hi else (values > hi))
+    if bad.any():
+        raise InputError(f"{where(int(np.argmax(bad)))}: {message}, got {values[int(np.argmax(bad))]:g}")
