@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from tracked_ems.errors import InputError
 
 COMMANDS = ("simulate", "model", "evaluate", "bench", "derive-maps", "make-scenarios", "train", "predict-eval", "plan",
-            "replay", "params", "record-graph")
+            "replay", "params", "record-graph", "batch")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -59,9 +59,10 @@ def format_sweep(sweep: dict[str, dict[int, dict[str, float]]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tracked_ems.cli.common import load_scenario_spec, write_json
+    from tracked_ems.cli.common import write_json
     from tracked_ems.experiments.strategy_eval import horizon_sweep, score_scenario
     from tracked_ems.model.powertrain import load_powertrain
+    from tracked_ems.replay.inputs import load_scenario_spec
     from tracked_ems.report.plots import plot_operating_points, plot_soc
 
     started = time.perf_counter()

@@ -40,13 +40,14 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from tracked_ems.cli.common import load_scenario_spec, write_json
+    from tracked_ems.cli.common import write_json
     from tracked_ems.ems.controller import plan_horizon_steps
     from tracked_ems.ems.dp import load_dp_grid
     from tracked_ems.ems.mpc import MpcParams, check_mpc_size, load_mpc_params
     from tracked_ems.model.powertrain import load_powertrain
     from tracked_ems.params import param_infos
     from tracked_ems.prediction.params import PREDICTOR_NAMES
+    from tracked_ems.replay.inputs import load_scenario_spec
     from tracked_ems.sim.drivers import drive_scenario
     from tracked_ems.sim.report import write_trace_csv
     from tracked_ems.sim.strategies import ORACLE, run_strategy

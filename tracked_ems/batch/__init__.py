@@ -1,0 +1,1 @@
+"""``tracked-ems batch``: many replay or evaluate tasks on Ray (tasks, runner, results)."""
