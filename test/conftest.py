@@ -37,8 +37,8 @@ def pytest_configure(config: pytest.Config) -> None:
 # collected first, so that pytest-xdist (scripts/test.sh: -n 2 --dist loadfile) starts them at once
 # and the short files fill in beside them, instead of one of them ending the run alone.
 LONG_FIRST = ("test_vehicle_mode.py", "test_strategy_eval.py", "test_graph.py", "test_route_robustness.py",
-              "test_launch_faults.py", "test_energy_planner.py", "test_bag_scenario.py", "test_convert_fuzz.py",
-              "test_bag_damage_fuzz.py")
+              "test_batch.py", "test_launch_faults.py", "test_energy_planner.py", "test_bag_scenario.py",
+              "test_convert_fuzz.py", "test_bag_damage_fuzz.py")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

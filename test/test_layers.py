@@ -25,6 +25,7 @@ ABOVE_CORE = (
     "tracked_ems.replay",
     "tracked_ems.experiments",
     "tracked_ems.benchmarks",
+    "tracked_ems.batch",
 )
 
 
@@ -113,7 +114,14 @@ def test_the_bottom_imports_nothing_of_the_package_above_it(module: str) -> None
 
 def test_ros_does_not_import_the_layers_above_it() -> None:
     """ros sits under replay, cli and benchmarks (DESIGN: cli/benchmarks -> replay -> ros -> bags)."""
-    assert offending(("ros",), ("tracked_ems.cli", "tracked_ems.replay", "tracked_ems.benchmarks")) == {}
+    assert offending(("ros",), ("tracked_ems.cli", "tracked_ems.replay", "tracked_ems.benchmarks",
+                                "tracked_ems.batch")) == {}
+
+
+def test_replay_and_batch_do_not_import_the_layers_above_them() -> None:
+    """cli/benchmarks -> batch (Ray) -> replay: the batch runs what replay and evaluate run."""
+    assert offending(("replay",), ("tracked_ems.cli", "tracked_ems.benchmarks", "tracked_ems.batch", "ray")) == {}
+    assert offending(("batch",), ("tracked_ems.cli", "tracked_ems.benchmarks")) == {}
 
 
 def test_bags_do_not_import_the_layers_above_them() -> None:

@@ -43,7 +43,7 @@ class RayRunner:
             if address:
                 ray.init(address=address, **options)
             else:
-                ray.init(num_cpus=workers or os.cpu_count() or 1, **options)
+                ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, **options)  # a new runtime
         except (ConnectionError, RuntimeError, ValueError) as exc:
             where = f"the Ray cluster at {address}" if address else "an embedded Ray runtime"
             raise InputError(f"cannot start {where}: {' '.join(str(exc).split())}") from None
