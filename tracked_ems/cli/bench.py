@@ -22,8 +22,9 @@ SECTIONS = {
     "bags": ("bags", "run"),
     "graph": ("graph", "run"),
     "footprint": ("graph", "footprint"),
+    "batch": ("batch", "run"),
 }
-TAKES_QUICK = {"planner", "forecast", "mpc", "mpc_route", "bags", "graph", "footprint"}
+TAKES_QUICK = {"planner", "forecast", "mpc", "mpc_route", "bags", "graph", "footprint", "batch"}
 
 
 def register(subparsers: Any) -> None:
