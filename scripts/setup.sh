@@ -99,7 +99,7 @@ step_pip() {
         die "pip install failed (log: $plog)"
     fi
     grep -E '^Successfully installed' "$plog" | cut -c1-300 || true
-    "$PY" -c 'import rclpy, rosbags, mcap, torch, numpy, scipy, toppra' \
+    "$PY" -c 'import rclpy, rosbags, mcap, torch, numpy, scipy, toppra, ray' \
         || die "pinned packages installed but do not import"
 }
 PIP_HASH="$(hash_files "${REQ_FILES[@]}")-$("$PY" -c 'import sys; print(sys.version)' | head -1)-r$RECIPE_VERSION"
