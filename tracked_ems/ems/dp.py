@@ -34,7 +34,8 @@ IntArray = NDArray[np.int64]
 
 INFEASIBLE_COST = 1e9  # cost-to-go of states with no feasible control; finite so interpolation stays sane
 SOC_WINDOW_PENALTY_PER_SOC = 1e6  # g per unit SOC beyond the EMS window (~100x the fuel value of charge)
-STAGE_BLOCK = 128  # stages whose battery transitions are computed together in the backward pass
+STAGE_BLOCK = 128  # at most this many stages' battery transitions are computed together in the backward pass
+STAGE_BLOCK_ELEMENTS = 2**16  # ... and no more (stage x power x SOC) than fit a core's cache (~2x faster)
 # What one DP may take: memory for its arrays (``dp_memory_bytes``), and for a controller that
 # solves one every step, the time of a solve: its element operations (``dp_work_elements``) at
 # DP_ELEMENTS_PER_S. Measured here (2 shared cores): 1.4e8/s on the default grid, 2.8e7/s at
@@ -176,7 +177,8 @@ class DpEngine:
         self.grid_transitions = Transitions(
             full.end_index[:, used], full.fuel_g[:, used], full.generator_torque_nm[:, used]
         )
-        self._grid_end = np.clip(self.grid_transitions.end_index, 0, None)  # (n_speed, n_off)
+        self._offsets = _offset_blocks(self.grid_transitions.end_index)
+        self._fuel_cache: dict[tuple[int, float], list[FloatArray]] = {}
 
     def transitions_from(self, start_rpm: FloatArray) -> Transitions:
         """Eq. (15)-(16) for every start speed, reachable grid end speed and power level."""
@@ -193,30 +195,33 @@ class DpEngine:
         reachable = in_grid & (np.abs(end_rpm - starts[:, None]) <= rate_max * self.dt_s + 1e-6)
         mean_rpm = 0.5 * (starts[:, None] + end_rpm)
         inertia_nm = RPM_TO_RADPS * gs.inertia_kgm2 * (end_rpm - starts[:, None]) / self.dt_s
-        torque = gs.generator_torque_for_power_nm(mean_rpm.ravel(), self.power_grid_w).reshape(
-            *mean_rpm.shape, self.power_grid_w.size
-        )
-        engine_nm = torque + inertia_nm[..., None]
-        ok = (
-            reachable[..., None]
-            & (torque <= gs.maps.generator_max_torque_nm(mean_rpm)[..., None] + 1e-9)
-            & (engine_nm <= gs.maps.engine_max_torque_nm(mean_rpm)[..., None] + 1e-9)
-            & (engine_nm >= -1e-9)
-        )
-        safe_torque = np.where(ok, torque, 0.0)
-        fuel = gs.fuel_rate_gps(
-            np.broadcast_to(mean_rpm[..., None], torque.shape), np.where(ok, engine_nm, 0.0)
-        )
-        return Transitions(
-            np.where(reachable, end_index, -1), np.where(ok, fuel * self.dt_s, np.inf), safe_torque
-        )
+        n_pow = self.power_grid_w.size
+        fuel_g = np.full((*mean_rpm.shape, n_pow), np.inf)
+        safe_torque = np.zeros((*mean_rpm.shape, n_pow))
+        # The genset maps are evaluated point by point, so only the reachable pairs and then only the
+        # feasible points need them: the same values, fewer points (an off-grid MPC start pays this).
+        pairs = np.flatnonzero(reachable)
+        if pairs.size:
+            mean = mean_rpm.ravel()[pairs]
+            torque = gs.generator_torque_for_power_nm(mean, self.power_grid_w)  # (pairs, powers)
+            engine_nm = torque + inertia_nm.ravel()[pairs][:, None]
+            ok = (
+                (torque <= gs.maps.generator_max_torque_nm(mean)[:, None] + 1e-9)
+                & (engine_nm <= gs.maps.engine_max_torque_nm(mean)[:, None] + 1e-9)
+                & (engine_nm >= -1e-9)
+            )
+            rows, cols = np.nonzero(ok)
+            if rows.size:
+                fuel = gs.fuel_rate_gps(mean[rows], engine_nm[rows, cols])
+                fuel_g.reshape(-1, n_pow)[pairs[rows], cols] = fuel * self.dt_s
+                safe_torque.reshape(-1, n_pow)[pairs[rows], cols] = torque[rows, cols]
+        return Transitions(np.where(reachable, end_index, -1), fuel_g, safe_torque)
 
-    def battery_step(self, soc: FloatArray, p_req_w: float | FloatArray) -> FloatArray:
-        """Eq. (14) + (6): next SOC for each demand, SOC and power level, NaN where infeasible.
+    def battery_power_w(self, p_req_w: float | FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """Eq. (14): battery power P_b = P_req - P_g per demand and power level, and where it is feasible.
 
-        Shape (soc, powers) for one demand, (demands, soc, powers) for a sequence. Regenerated
-        power the battery cannot take goes to the brakes; otherwise the battery power must be
-        within its charge and discharge limits.
+        Regenerated power the battery cannot take goes to the brakes; otherwise the battery power
+        must be within its charge and discharge limits. Shape (..., powers).
         """
         bat = self.powertrain.battery
         demand = np.asarray(p_req_w, dtype=float)
@@ -224,9 +229,23 @@ class DpEngine:
         brake_room = np.maximum(0.0, -demand)[..., None]
         p_batt = np.maximum(p_raw, -bat.params.p_charge_max_w)
         ok = (p_raw >= -bat.params.p_charge_max_w - brake_room) & (p_batt <= bat.params.p_discharge_max_w)
+        return p_batt, ok
+
+    def battery_step(self, soc: FloatArray, p_req_w: float | FloatArray) -> FloatArray:
+        """Eq. (14) + (6): next SOC for each demand, SOC and power level, NaN where infeasible.
+
+        Shape (soc, powers) for one demand, (demands, soc, powers) for a sequence.
+        """
+        p_batt, ok = self.battery_power_w(p_req_w)
         s = np.asarray(soc, dtype=float)[:, None]
-        nxt = bat.soc_next(s, p_batt[..., None, :], self.dt_s)
+        nxt = self.powertrain.battery.soc_next(s, p_batt[..., None, :], self.dt_s)
         return np.asarray(np.where(ok[..., None, :], nxt, np.nan), dtype=np.float64)
+
+    def _battery_steps_t(self, soc: FloatArray, p_req_w: FloatArray) -> FloatArray:
+        """``battery_step`` for a sequence of demands laid out (demands, powers, soc): the same values."""
+        p_batt, ok = self.battery_power_w(p_req_w)
+        nxt = self.powertrain.battery.soc_next(soc[None, None, :], p_batt[..., None], self.dt_s)
+        return np.asarray(np.where(ok[..., None], nxt, np.nan), dtype=np.float64)
 
     @staticmethod
     def _soc_interp(soc_grid: FloatArray, soc: FloatArray) -> tuple[IntArray, FloatArray, FloatArray]:
@@ -235,27 +254,68 @@ class DpEngine:
         Beyond the grid (grids lie inside the EMS window, so this includes leaving the window):
         the boundary value plus the steep window penalty; NaN SOC (infeasible battery power): +inf.
         """
-        x = np.clip(soc, soc_grid[0], soc_grid[-1])
-        idx = np.clip(np.searchsorted(soc_grid, x) - 1, 0, soc_grid.size - 2)
-        w = (x - soc_grid[idx]) / (soc_grid[idx + 1] - soc_grid[idx])
-        extra = np.where(np.isnan(soc), np.inf, SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))
-        return idx, np.where(np.isnan(soc), 0.0, w), extra
+        # The same values as np.clip and np.searchsorted over the whole grid at fewer, cheaper calls:
+        # searching the inner nodes gives the lower index directly (NaN: the last cell, as before).
+        x = np.minimum(np.maximum(soc, soc_grid[0]), soc_grid[-1])
+        idx = np.searchsorted(soc_grid[1:-1], x)
+        lo = soc_grid[idx]
+        w = (x - lo) / (soc_grid[idx + 1] - lo)
+        nan = np.isnan(soc)
+        extra = np.where(nan, np.inf, SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))
+        return idx, np.where(nan, 0.0, w), extra
 
-    @staticmethod
-    def _interp_values(values: FloatArray, interp: tuple[IntArray, FloatArray, FloatArray]) -> FloatArray:
-        """values (n_soc, n_speed) at the interpolation points -> (*points, n_speed)."""
-        idx, w, extra = interp
-        lo = values[idx]
-        return np.asarray(lo + w[..., None] * (values[idx + 1] - lo) + extra[..., None], dtype=np.float64)
+    def _stage_fuel(self, n_soc: int, w_fuel: float) -> list[FloatArray]:
+        """w_fuel x fuel of each speed offset's block, repeated over SOC: (starts in the block, n_pow, n_soc).
 
-    def _stage_values(self, values_next: FloatArray, interp: tuple[IntArray, FloatArray, FloatArray],
-                      soc_cost: FloatArray, w_fuel: float) -> FloatArray:
-        """One backward step (eq. 9/17): V_k(SOC_i, n_a) = min over (n_b, P_u) of L + V_{k+1}."""
-        v_next = self._interp_values(values_next, interp).transpose(0, 2, 1)  # (n_soc, n_speed_next, n_pow)
-        gathered = v_next[:, self._grid_end, :]  # (n_soc, n_speed, n_off, n_pow), contiguous for the min
-        q = self.grid_transitions.fuel_g * w_fuel + gathered
-        best = np.minimum(q.reshape(q.shape[0], q.shape[1], -1).min(axis=2), INFEASIBLE_COST)
-        return np.asarray(best + soc_cost[:, None], dtype=np.float64)
+        Laid out like the stage's sums so every operation of ``_stage_values`` runs over contiguous
+        memory (a broadcast over a short SOC axis costs numpy ~3x); cached, as the MPC asks for the
+        same SOC grid size and weight every step.
+        """
+        key = (n_soc, w_fuel)
+        if key not in self._fuel_cache:
+            if len(self._fuel_cache) >= 4:
+                self._fuel_cache.clear()
+            fuel = self.grid_transitions.fuel_g * w_fuel
+            self._fuel_cache[key] = [
+                np.ascontiguousarray(np.broadcast_to(fuel[b.start_lo:b.start_hi, b.offset, :, None],
+                                                     (b.start_hi - b.start_lo, fuel.shape[2], n_soc)))
+                for b in self._offsets
+            ]
+        return self._fuel_cache[key]
+
+    def _stage_values(self, next_t: FloatArray, idx: IntArray, w: FloatArray, extra: FloatArray,
+                      soc_cost: FloatArray, fuel: list[FloatArray], work: FloatArray) -> FloatArray:
+        """One backward step (eq. 9/17): V_k(SOC_i, n_a) = min over (n_b, P_u) of L + V_{k+1}.
+
+        Speed-major layout, SOC last: ``next_t`` is V_{k+1} as (n_speed, n_soc); ``idx``, ``w``, ``extra``
+        interpolate it at each (power, SOC), shape (n_pow, n_soc). V_{k+1} is interpolated once per
+        (end speed, power); a speed offset then shifts start onto end speeds, so each offset is a
+        slice, and the min runs over offsets first, then over powers by halving; ``work`` is
+        (2, n_speed, n_pow, n_soc) scratch. The same sums as one gather over every (start, offset,
+        power) and the same min, so the result is identical to the last bit.
+        """
+        lo = np.take(next_t, idx, axis=1)  # (n_speed, n_pow, n_soc)
+        v = np.take(next_t[:, 1:] - next_t[:, :-1], idx, axis=1)
+        v *= w
+        v += lo
+        v += extra
+        best, tmp = work[0], work[1]
+        for n, (block, fuel_b) in enumerate(zip(self._offsets, fuel)):
+            lo_a, hi_a, shift = block.start_lo, block.start_hi, block.shift
+            if n == 0:  # the first block covers every start (_offset_blocks)
+                np.add(fuel_b, v[lo_a + shift:hi_a + shift], out=best)
+                continue
+            part = tmp[: hi_a - lo_a]
+            np.add(fuel_b, v[lo_a + shift:hi_a + shift], out=part)
+            np.minimum(best[lo_a:hi_a], part, out=best[lo_a:hi_a])
+        m = best.shape[1]
+        while m > 1:  # min over powers: fold the upper half onto the lower, contiguous per start
+            h = m // 2
+            np.minimum(best[:, :h], best[:, m - h:m], out=best[:, :h])
+            m -= h
+        out: FloatArray = np.minimum(best[:, 0], INFEASIBLE_COST)
+        out += soc_cost
+        return out
 
     def backward(
         self, p_req_w: FloatArray, soc_grid: FloatArray, terminal: FloatArray, cost: StageCost | None = None
@@ -263,8 +323,8 @@ class DpEngine:
         """Cost-to-go for stages 0..N given the demand of each stage and the terminal cost over SOC.
 
         Battery transitions and their interpolation weights do not depend on the cost-to-go, so
-        they are computed for blocks of stages at once; the recursion itself is one gather and
-        one min per stage.
+        they are computed for blocks of stages at once; the recursion itself is two gathers, a sum
+        and a min per speed offset, and a min over powers per stage.
         """
         stage_cost = cost if cost is not None else StageCost()
         demand = np.asarray(p_req_w, dtype=float)
@@ -273,30 +333,42 @@ class DpEngine:
         grid = np.asarray(soc_grid, dtype=float)
         if grid.size < 2 or np.any(np.diff(grid) <= 0):
             raise InputError("DP: SOC grid must have >= 2 strictly increasing points")
-        values = np.empty((demand.size + 1, grid.size, self.speed_grid_rpm.size))
-        values[-1] = np.asarray(terminal, dtype=float).reshape(grid.size, -1)
+        n_speed = self.speed_grid_rpm.size
+        end_cost = np.asarray(terminal, dtype=float).reshape(grid.size, n_speed)
+        if not np.all(np.isfinite(end_cost)):
+            raise InputError("DP: terminal cost must be finite (g) at every SOC grid point and speed")
+        values_t = np.empty((demand.size + 1, n_speed, grid.size))  # speed-major: see _stage_values
+        values_t[-1] = end_cost.T
         soc_cost = stage_cost.w_soc_per_s * (grid - stage_cost.soc_target) ** 2 * self.dt_s
-        for block_end in range(demand.size, 0, -STAGE_BLOCK):
-            block = np.arange(max(0, block_end - STAGE_BLOCK), block_end)
-            idx, w, extra = self._soc_interp(grid, self.battery_step(grid, demand[block]))
+        fuel = self._stage_fuel(grid.size, stage_cost.w_fuel)
+        work = np.empty((2, n_speed, self.power_grid_w.size, grid.size))
+        per_block = min(STAGE_BLOCK, max(1, STAGE_BLOCK_ELEMENTS // (grid.size * self.power_grid_w.size)))
+        for block_end in range(demand.size, 0, -per_block):
+            block = np.arange(max(0, block_end - per_block), block_end)
+            idx, w, extra = self._soc_interp(grid, self._battery_steps_t(grid, demand[block]))  # (block, n_pow, n_soc)
             for j in range(block.size - 1, -1, -1):
                 k = int(block[j])
-                values[k] = self._stage_values(values[k + 1], (idx[j], w[j], extra[j]), soc_cost,
-                                               stage_cost.w_fuel)
-        return CostToGo(grid, values)
+                values_t[k] = self._stage_values(values_t[k + 1], idx[j], w[j], extra[j], soc_cost, fuel, work)
+        return CostToGo(grid, values_t.transpose(0, 2, 1))
 
     def rollout(
         self, ctg: CostToGo, p_req_w: FloatArray, soc: float, speed_rpm: float, cost: StageCost | None = None
     ) -> Rollout:
         """Apply ``decide`` stage after stage from the actual start state."""
+        stage_cost = cost if cost is not None else StageCost()
         n = len(ctg.values) - 1
         socs, speeds = np.full(n + 1, np.nan), np.full(n + 1, np.nan)
         torque, power, fuel = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
         socs[0], speeds[0] = soc, speed_rpm
+        p_batt, ok = self.battery_power_w(np.asarray(p_req_w, dtype=float)[:n])  # every step's at once
+        bat = self.powertrain.battery
+        start: int | Transitions = self._start(speed_rpm)
         for k in range(n):
-            choice = self.decide(ctg.values[k + 1], ctg.soc_grid, float(p_req_w[k]), socs[k], speeds[k], cost)
-            if choice is None:
+            soc_next = np.where(ok[k], bat.soc_next(socs[k], p_batt[k], self.dt_s), np.nan)
+            best = self._best(ctg.values[k + 1], ctg.soc_grid, soc_next, start, stage_cost.w_fuel)
+            if best is None:
                 return Rollout(socs, speeds, torque, power, fuel, False)
+            choice, start = best
             socs[k + 1], speeds[k + 1] = choice.soc_next, choice.end_speed_rpm
             torque[k], power[k], fuel[k] = choice.generator_torque_nm, choice.p_gen_w, choice.fuel_g
         return Rollout(socs, speeds, torque, power, fuel, True)
@@ -312,31 +384,70 @@ class DpEngine:
     ) -> Choice | None:
         """Best first control from the actual state (SOC and engine speed off the grid); None if infeasible."""
         stage_cost = cost if cost is not None else StageCost()
+        soc_next = self.battery_step(np.array([soc]), p_req_w)[0]  # (n_pow,)
+        best = self._best(values_next, soc_grid, soc_next, self._start(speed_rpm), stage_cost.w_fuel)
+        return None if best is None else best[0]
+
+    def _start(self, speed_rpm: float) -> int | Transitions:
+        """A start speed on the grid (within 1e-6 rpm) as its index, else its own transitions."""
         on_grid = int(np.argmin(np.abs(self.speed_grid_rpm - speed_rpm)))
         if abs(self.speed_grid_rpm[on_grid] - speed_rpm) < 1e-6:
+            return on_grid
+        return self.transitions_from(np.array([speed_rpm]))
+
+    def _best(self, values_next: FloatArray, soc_grid: FloatArray, soc_next: FloatArray, start: int | Transitions,
+              w_fuel: float) -> tuple[Choice, int] | None:
+        """The cheapest (end speed, power) from ``start`` given the next SOC of each power level, and
+        the end speed's grid index; None if nothing is feasible."""
+        if isinstance(start, int):
             g = self.grid_transitions
-            tr = Transitions(
-                g.end_index[on_grid : on_grid + 1],
-                g.fuel_g[on_grid : on_grid + 1],
-                g.generator_torque_nm[on_grid : on_grid + 1],
-            )
+            end, fuel_g, torque = g.end_index[start], g.fuel_g[start], g.generator_torque_nm[start]
         else:
-            tr = self.transitions_from(np.array([speed_rpm]))
-        soc_next = self.battery_step(np.array([soc]), p_req_w)[0]  # (n_pow,)
-        v_next = self._interp_values(values_next, self._soc_interp(soc_grid, soc_next))  # (n_pow, n_speed)
-        end = tr.end_index[0]
-        q = stage_cost.w_fuel * tr.fuel_g[0] + np.where(
-            end[:, None] >= 0, v_next[:, np.clip(end, 0, None)].T, np.inf
-        )
+            end, fuel_g, torque = start.end_index[0], start.fuel_g[0], start.generator_torque_nm[0]
+        idx, w, extra = self._soc_interp(soc_grid, soc_next)
+        reached = np.take(values_next.T, np.maximum(end, 0), axis=0)  # (n_off, n_soc): the end speeds in reach
+        lo = np.take(reached, idx, axis=1)
+        v_next = lo + w * (np.take(reached, idx + 1, axis=1) - lo) + extra  # (n_off, n_pow)
+        q = w_fuel * fuel_g + np.where(end[:, None] >= 0, v_next, np.inf)
         flat = int(np.argmin(q))
-        if not q.flat[flat] < INFEASIBLE_COST:
+        d, u = divmod(flat, q.shape[1])
+        if not q[d, u] < INFEASIBLE_COST:
             return None
-        d, u = np.unravel_index(flat, q.shape)
-        return Choice(
+        choice = Choice(
             end_speed_rpm=float(self.speed_grid_rpm[end[d]]),
-            generator_torque_nm=float(tr.generator_torque_nm[0, d, u]),
+            generator_torque_nm=float(torque[d, u]),
             p_gen_w=float(self.power_grid_w[u]),
-            fuel_g=float(tr.fuel_g[0, d, u]),
+            fuel_g=float(fuel_g[d, u]),
             soc_next=float(soc_next[u]),
             cost=float(q[d, u]),
         )
+        return choice, int(end[d])
+
+
+@dataclass(frozen=True)
+class _OffsetBlock:
+    """The grid starts ``start_lo..start_hi-1`` that can move by one speed offset, ending ``shift`` grid
+    points away; ``offset`` is its column in ``Transitions``."""
+
+    offset: int
+    start_lo: int
+    start_hi: int
+    shift: int
+
+
+def _offset_blocks(end_index: IntArray) -> list[_OffsetBlock]:
+    """Each offset's grid starts, the offset that every start can make (staying) first."""
+    n_start = end_index.shape[0]
+    blocks = []
+    for d in range(end_index.shape[1]):
+        starts = np.flatnonzero(end_index[:, d] >= 0)
+        if starts.size == 0:
+            continue
+        shifts = end_index[starts, d] - starts
+        if np.any(np.diff(starts) != 1) or np.any(shifts != shifts[0]):
+            raise RuntimeError(f"DP: speed offset {d} is not one shift over consecutive grid starts")
+        blocks.append(_OffsetBlock(d, int(starts[0]), int(starts[-1]) + 1, int(shifts[0])))
+    blocks.sort(key=lambda b: b.start_hi - b.start_lo != n_start)
+    if not blocks or blocks[0].start_hi - blocks[0].start_lo != n_start:
+        raise RuntimeError("DP: no speed offset reaches the grid from every start")
+    return blocks
