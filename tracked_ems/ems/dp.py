@@ -248,11 +248,13 @@ class DpEngine:
         return np.asarray(np.where(ok[..., None], nxt, np.nan), dtype=np.float64)
 
     @staticmethod
-    def _soc_interp(soc_grid: FloatArray, soc: FloatArray) -> tuple[IntArray, FloatArray, FloatArray]:
+    def _soc_interp(soc_grid: FloatArray, soc: FloatArray, finite: bool = False
+                    ) -> tuple[IntArray, FloatArray, FloatArray]:
         """Linear interpolation of a cost-to-go at ``soc``: lower indices, weights and an additive term.
 
         Beyond the grid (grids lie inside the EMS window, so this includes leaving the window):
         the boundary value plus the steep window penalty; NaN SOC (infeasible battery power): +inf.
+        ``finite``: the caller knows ``soc`` has no NaN (the NaN handling is then skipped).
         """
         # The same values as np.clip and np.searchsorted over the whole grid at fewer, cheaper calls:
         # searching the inner nodes gives the lower index directly (NaN: the last cell, as before).
@@ -260,6 +262,8 @@ class DpEngine:
         idx = np.searchsorted(soc_grid[1:-1], x)
         lo = soc_grid[idx]
         w = (x - lo) / (soc_grid[idx + 1] - lo)
+        if finite:
+            return idx, w, SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x)
         nan = np.isnan(soc)
         extra = np.where(nan, np.inf, SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))
         return idx, np.where(nan, 0.0, w), extra
@@ -268,13 +272,12 @@ class DpEngine:
         """w_fuel x fuel of each speed offset's block, repeated over SOC: (starts in the block, n_pow, n_soc).
 
         Laid out like the stage's sums so every operation of ``_stage_values`` runs over contiguous
-        memory (a broadcast over a short SOC axis costs numpy ~3x); cached, as the MPC asks for the
-        same SOC grid size and weight every step.
+        memory (a broadcast over a short SOC axis costs numpy ~3x); the last one is kept, as the MPC
+        asks for the same SOC grid size and weight every step.
         """
         key = (n_soc, w_fuel)
         if key not in self._fuel_cache:
-            if len(self._fuel_cache) >= 4:
-                self._fuel_cache.clear()
+            self._fuel_cache.clear()  # one entry: what the MPC reuses, bounded for any grid
             fuel = self.grid_transitions.fuel_g * w_fuel
             self._fuel_cache[key] = [
                 np.ascontiguousarray(np.broadcast_to(fuel[b.start_lo:b.start_hi, b.offset, :, None],
@@ -361,11 +364,14 @@ class DpEngine:
         torque, power, fuel = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
         socs[0], speeds[0] = soc, speed_rpm
         p_batt, ok = self.battery_power_w(np.asarray(p_req_w, dtype=float)[:n])  # every step's at once
+        all_ok: NDArray[np.bool_] = np.all(ok, axis=1)
         bat = self.powertrain.battery
         start: int | Transitions = self._start(speed_rpm)
         for k in range(n):
-            soc_next = np.where(ok[k], bat.soc_next(socs[k], p_batt[k], self.dt_s), np.nan)
-            best = self._best(ctg.values[k + 1], ctg.soc_grid, soc_next, start, stage_cost.w_fuel)
+            soc_next = bat.soc_next(socs[k], p_batt[k], self.dt_s)
+            if not all_ok[k]:
+                soc_next = np.where(ok[k], soc_next, np.nan)
+            best = self._best(ctg.values[k + 1], ctg.soc_grid, soc_next, start, stage_cost.w_fuel, bool(all_ok[k]))
             if best is None:
                 return Rollout(socs, speeds, torque, power, fuel, False)
             choice, start = best
@@ -396,15 +402,15 @@ class DpEngine:
         return self.transitions_from(np.array([speed_rpm]))
 
     def _best(self, values_next: FloatArray, soc_grid: FloatArray, soc_next: FloatArray, start: int | Transitions,
-              w_fuel: float) -> tuple[Choice, int] | None:
+              w_fuel: float, finite: bool = False) -> tuple[Choice, int] | None:
         """The cheapest (end speed, power) from ``start`` given the next SOC of each power level, and
-        the end speed's grid index; None if nothing is feasible."""
+        the end speed's grid index; None if nothing is feasible. ``finite``: no NaN in ``soc_next``."""
         if isinstance(start, int):
             g = self.grid_transitions
             end, fuel_g, torque = g.end_index[start], g.fuel_g[start], g.generator_torque_nm[start]
         else:
             end, fuel_g, torque = start.end_index[0], start.fuel_g[0], start.generator_torque_nm[0]
-        idx, w, extra = self._soc_interp(soc_grid, soc_next)
+        idx, w, extra = self._soc_interp(soc_grid, soc_next, finite)
         reached = np.take(values_next.T, np.maximum(end, 0), axis=0)  # (n_off, n_soc): the end speeds in reach
         lo = np.take(reached, idx, axis=1)
         v_next = lo + w * (np.take(reached, idx + 1, axis=1) - lo) + extra  # (n_off, n_pow)
