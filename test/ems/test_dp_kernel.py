@@ -92,11 +92,14 @@ costs = st.builds(StageCost, st.sampled_from([1.0, 0.5, 2.0]), st.sampled_from([
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(demand=demands, soc_grid=soc_grids, cost=costs, data=st.data())
-def test_backward_equals_the_reference_to_the_bit(demand, soc_grid, cost, data):
+@given(demand=demands, soc_grid=soc_grids, cost=costs, same_speeds=st.booleans(), data=st.data())
+def test_backward_equals_the_reference_to_the_bit(demand, soc_grid, cost, same_speeds, data):
+    """Any terminal cost, and one over SOC only (as MPC and global DP give: the last stage's shortcut)."""
     n_speed = SMALL.speed_grid_rpm.size
-    terminal = np.array(data.draw(st.lists(st.floats(-1e4, 1e4), min_size=soc_grid.size * n_speed,
-                                           max_size=soc_grid.size * n_speed))).reshape(soc_grid.size, n_speed)
+    columns = 1 if same_speeds else n_speed
+    terminal = np.array(data.draw(st.lists(st.floats(-1e4, 1e4), min_size=soc_grid.size * columns,
+                                           max_size=soc_grid.size * columns))).reshape(soc_grid.size, columns)
+    terminal = np.repeat(terminal, n_speed // columns, axis=1)
     ctg = SMALL.backward(demand, soc_grid, terminal, cost)
     np.testing.assert_array_equal(ctg.values, backward_ref(SMALL, demand, soc_grid, terminal, cost))
 

@@ -178,7 +178,7 @@ class DpEngine:
             full.end_index[:, used], full.fuel_g[:, used], full.generator_torque_nm[:, used]
         )
         self._offsets = _offset_blocks(self.grid_transitions.end_index)
-        self._fuel_cache: dict[tuple[int, float], list[FloatArray]] = {}
+        self._fuel_cache: dict[tuple[int, float], _StageFuel] = {}
 
     def transitions_from(self, start_rpm: FloatArray) -> Transitions:
         """Eq. (15)-(16) for every start speed, reachable grid end speed and power level."""
@@ -268,26 +268,25 @@ class DpEngine:
         extra = np.where(nan, np.inf, SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x))
         return idx, np.where(nan, 0.0, w), extra
 
-    def _stage_fuel(self, n_soc: int, w_fuel: float) -> list[FloatArray]:
-        """w_fuel x fuel of each speed offset's block, repeated over SOC: (starts in the block, n_pow, n_soc).
-
-        Laid out like the stage's sums so every operation of ``_stage_values`` runs over contiguous
-        memory (a broadcast over a short SOC axis costs numpy ~3x); the last one is kept, as the MPC
-        asks for the same SOC grid size and weight every step.
-        """
+    def _stage_fuel(self, n_soc: int, w_fuel: float) -> _StageFuel:
+        """w_fuel x fuel laid out like the stage's sums, repeated over SOC, so every operation of
+        ``_stage_values`` runs over contiguous memory (a broadcast over a short SOC axis costs numpy
+        ~3x); the last one is kept, as the MPC asks for the same SOC grid size and weight every step."""
         key = (n_soc, w_fuel)
         if key not in self._fuel_cache:
             self._fuel_cache.clear()  # one entry: what the MPC reuses, bounded for any grid
             fuel = self.grid_transitions.fuel_g * w_fuel
-            self._fuel_cache[key] = [
-                np.ascontiguousarray(np.broadcast_to(fuel[b.start_lo:b.start_hi, b.offset, :, None],
-                                                     (b.start_hi - b.start_lo, fuel.shape[2], n_soc)))
-                for b in self._offsets
-            ]
+            n_start, _, n_pow = fuel.shape
+            self._fuel_cache[key] = _StageFuel(
+                [np.ascontiguousarray(np.broadcast_to(fuel[b.start_lo:b.start_hi, b.offset, :, None],
+                                                      (b.start_hi - b.start_lo, n_pow, n_soc)))
+                 for b in self._offsets],
+                np.ascontiguousarray(np.broadcast_to(fuel.min(axis=1)[..., None], (n_start, n_pow, n_soc))),
+            )
         return self._fuel_cache[key]
 
     def _stage_values(self, next_t: FloatArray, idx: IntArray, w: FloatArray, extra: FloatArray,
-                      soc_cost: FloatArray, fuel: list[FloatArray], work: FloatArray) -> FloatArray:
+                      soc_cost: FloatArray, fuel: _StageFuel, work: FloatArray, same_speeds: bool) -> FloatArray:
         """One backward step (eq. 9/17): V_k(SOC_i, n_a) = min over (n_b, P_u) of L + V_{k+1}.
 
         Speed-major layout, SOC last: ``next_t`` is V_{k+1} as (n_speed, n_soc); ``idx``, ``w``, ``extra``
@@ -295,22 +294,27 @@ class DpEngine:
         (end speed, power); a speed offset then shifts start onto end speeds, so each offset is a
         slice, and the min runs over offsets first, then over powers by halving; ``work`` is
         (2, n_speed, n_pow, n_soc) scratch. The same sums as one gather over every (start, offset,
-        power) and the same min, so the result is identical to the last bit.
+        power) and the same min, so the result is identical to the last bit. ``same_speeds``: V_{k+1}
+        is the same at every end speed (a terminal cost over SOC only), so the cheapest fuel over the
+        offsets comes first: rounding is monotone, min_d fl(f_d + v) = fl(min_d f_d + v), still exact.
         """
-        lo = np.take(next_t, idx, axis=1)  # (n_speed, n_pow, n_soc)
-        v = np.take(next_t[:, 1:] - next_t[:, :-1], idx, axis=1)
+        rows = next_t[:1] if same_speeds else next_t
+        lo = np.take(rows, idx, axis=1, mode="wrap")  # (n_speed or 1, n_pow, n_soc); indices are in range
+        v = np.take(rows[:, 1:] - rows[:, :-1], idx, axis=1, mode="wrap")
         v *= w
         v += lo
         v += extra
         best, tmp = work[0], work[1]
-        for n, (block, fuel_b) in enumerate(zip(self._offsets, fuel)):
-            lo_a, hi_a, shift = block.start_lo, block.start_hi, block.shift
-            if n == 0:  # the first block covers every start (_offset_blocks)
-                np.add(fuel_b, v[lo_a + shift:hi_a + shift], out=best)
-                continue
-            part = tmp[: hi_a - lo_a]
-            np.add(fuel_b, v[lo_a + shift:hi_a + shift], out=part)
-            np.minimum(best[lo_a:hi_a], part, out=best[lo_a:hi_a])
+        if same_speeds:
+            np.add(fuel.cheapest, v, out=best)
+        else:
+            first = self._offsets[0]  # covers every start (_offset_blocks)
+            np.add(fuel.blocks[0], v[first.shift:first.shift + best.shape[0]], out=best)
+            for block, fuel_b in zip(self._offsets[1:], fuel.blocks[1:]):
+                lo_a, hi_a, shift = block.start_lo, block.start_hi, block.shift
+                part = tmp[: hi_a - lo_a]
+                np.add(fuel_b, v[lo_a + shift:hi_a + shift], out=part)
+                np.minimum(best[lo_a:hi_a], part, out=best[lo_a:hi_a])
         m = best.shape[1]
         while m > 1:  # min over powers: fold the upper half onto the lower, contiguous per start
             h = m // 2
@@ -342,6 +346,7 @@ class DpEngine:
             raise InputError("DP: terminal cost must be finite (g) at every SOC grid point and speed")
         values_t = np.empty((demand.size + 1, n_speed, grid.size))  # speed-major: see _stage_values
         values_t[-1] = end_cost.T
+        same_speeds = bool(np.all(end_cost == end_cost[:, :1]))  # MPC and global DP: a cost over SOC only
         soc_cost = stage_cost.w_soc_per_s * (grid - stage_cost.soc_target) ** 2 * self.dt_s
         fuel = self._stage_fuel(grid.size, stage_cost.w_fuel)
         work = np.empty((2, n_speed, self.power_grid_w.size, grid.size))
@@ -351,7 +356,8 @@ class DpEngine:
             idx, w, extra = self._soc_interp(grid, self._battery_steps_t(grid, demand[block]))  # (block, n_pow, n_soc)
             for j in range(block.size - 1, -1, -1):
                 k = int(block[j])
-                values_t[k] = self._stage_values(values_t[k + 1], idx[j], w[j], extra[j], soc_cost, fuel, work)
+                values_t[k] = self._stage_values(values_t[k + 1], idx[j], w[j], extra[j], soc_cost, fuel, work,
+                                                 same_speeds and k == demand.size - 1)
         return CostToGo(grid, values_t.transpose(0, 2, 1))
 
     def rollout(
@@ -428,6 +434,14 @@ class DpEngine:
             cost=float(q[d, u]),
         )
         return choice, int(end[d])
+
+
+@dataclass(frozen=True)
+class _StageFuel:
+    """w_fuel x fuel for ``DpEngine._stage_values``, repeated over SOC."""
+
+    blocks: list[FloatArray]  # per _OffsetBlock: (starts in the block, n_pow, n_soc)
+    cheapest: FloatArray  # (n_start, n_pow, n_soc): the min over offsets
 
 
 @dataclass(frozen=True)
