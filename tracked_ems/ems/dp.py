@@ -35,7 +35,7 @@ IntArray = NDArray[np.int64]
 INFEASIBLE_COST = 1e9  # cost-to-go of states with no feasible control; finite so interpolation stays sane
 SOC_WINDOW_PENALTY_PER_SOC = 1e6  # g per unit SOC beyond the EMS window (~100x the fuel value of charge)
 STAGE_BLOCK = 128  # at most this many stages' battery transitions are computed together in the backward pass
-STAGE_BLOCK_ELEMENTS = 2**16  # ... and no more (stage x power x SOC) than fit a core's cache (~2x faster)
+STAGE_BLOCK_ELEMENTS = 2**16  # ... and no more (stage x power x SOC) than keep a block in a core's cache
 # What one DP may take: memory for its arrays (``dp_memory_bytes``), and for a controller that
 # solves one every step, the time of a solve: its element operations (``dp_work_elements``) at
 # DP_ELEMENTS_PER_S. Measured here (2 shared cores): 1.4e8/s on the default grid, 2.8e7/s at
