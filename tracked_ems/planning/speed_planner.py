@@ -16,6 +16,7 @@ minima), eq. (3) lowers the speeds around each point whose jerk is out of bounds
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -220,26 +221,27 @@ class _JerkLimiter:
             return u
         ramp = np.full(n, np.inf)
         line_key = np.full(n, np.inf)
-        k = src - 1
-        u_next = u[src]
-        a_next = np.minimum(acc_after[src], 0.0)
-        tau_next = tau_after[src]
-        while k.size:
-            v_next = np.sqrt(u_next)
-            h_k = self.h[k]
-            u_k = u[k]
-            extra = (k == 0) * self.tau_before
-            for _ in range(_JERK_ROUNDS):
-                tau_k = h_k / np.maximum(np.sqrt(u_k) + v_next, _V_REST_MPS) + extra
-                a_k = np.maximum(-self.d_max, a_next - 0.5 * self.j * (tau_k + tau_next))
-                u_k = np.maximum(u_next - h_k * a_k, 0.0)
-            merged = u_k >= u[k]
-            movable = ~merged & (k > 0)
-            np.minimum.at(ramp, k[movable], u_k[movable])
-            done_line = movable & (a_k <= -self.d_max)
-            np.minimum.at(line_key, k[done_line], u_k[done_line] + 2.0 * self.d_max * self.s[k[done_line]])
-            go = movable & ~done_line
-            k, u_next, a_next, tau_next = k[go] - 1, u_k[go], a_k[go], tau_k[go]
+        h, u_at, s_at = self.h.tolist(), u.tolist(), self.s.tolist()
+        half_j, d_max, tau_first = 0.5 * self.j, self.d_max, self.tau_before
+        for c0 in src.tolist():  # each ramp walks back on its own (scalar: a few points, ~1 us a step)
+            k, u_next, a_next, tau_next = c0 - 1, u_at[c0], min(float(acc_after[c0]), 0.0), float(tau_after[c0])
+            while k >= 0:
+                v_next, h_k, u_k = math.sqrt(u_next), h[k], u_at[k]
+                extra = tau_first if k == 0 else 0.0
+                tau_k = a_k = 0.0
+                for _ in range(_JERK_ROUNDS):
+                    tau_k = h_k / max(math.sqrt(u_k) + v_next, _V_REST_MPS) + extra
+                    a_k = max(-d_max, a_next - half_j * (tau_k + tau_next))
+                    u_prev, u_k = u_k, max(u_next - h_k * a_k, 0.0)
+                    if u_k == u_prev:  # a fixed point: the remaining rounds repeat it
+                        break
+                if u_k >= u_at[k] or k == 0:  # merged into the profile, or at the current speed
+                    break
+                ramp[k] = min(ramp[k], u_k)
+                if a_k <= -d_max:
+                    line_key[k] = min(line_key[k], u_k + 2.0 * d_max * s_at[k])
+                    break
+                k, u_next, a_next, tau_next = k - 1, u_k, a_k, tau_k
         line = np.minimum.accumulate(line_key[::-1])[::-1] - 2.0 * self.d_max * self.s
         return np.asarray(np.minimum(np.minimum(u, ramp), line), dtype=np.float64)
 
@@ -264,27 +266,29 @@ class _JerkLimiter:
             return u
         ramp = np.full(n, np.inf)
         line_key = np.full(n, np.inf)
-        k = src
-        u_k = u[src]
-        a_prev = acc_before[src]
-        tau_prev = tau_before[src]
-        while k.size:
-            v_k = np.sqrt(u_k)
-            h_k = self.h[k]
-            u_next = u[k + 1]
-            extra = (k == 0) * self.tau_before
-            for _ in range(_JERK_ROUNDS):
-                tau_k = h_k / np.maximum(v_k + np.sqrt(u_next), _V_REST_MPS) + extra
-                a_k = np.minimum(self.a_max, a_prev + 0.5 * self.j * (tau_prev + tau_k))
-                u_next = np.maximum(u_k + h_k * a_k, 0.0)
-            merged = u_next >= u[k + 1]
-            movable = ~merged & ~self.fixed[k + 1]
-            np.minimum.at(ramp, k[movable] + 1, u_next[movable])
-            done_line = movable & (a_k >= self.a_max)
-            kl = k[done_line] + 1
-            np.minimum.at(line_key, kl, u_next[done_line] - 2.0 * self.a_max * self.s[kl])
-            go = movable & ~done_line & (k + 2 < n)
-            k, u_k, a_prev, tau_prev = k[go] + 1, u_next[go], a_k[go], tau_k[go]
+        h, u_at, s_at, fixed = self.h.tolist(), u.tolist(), self.s.tolist(), self.fixed.tolist()
+        half_j, a_max, tau_first = 0.5 * self.j, self.a_max, self.tau_before
+        for c0 in src.tolist():  # each ramp walks on its own (scalar: a few points, ~1 us a step)
+            k, u_k, a_prev, tau_prev = c0, u_at[c0], float(acc_before[c0]), float(tau_before[c0])
+            while True:
+                v_k, h_k, u_next = math.sqrt(u_k), h[k], u_at[k + 1]
+                extra = tau_first if k == 0 else 0.0
+                tau_k = a_k = 0.0
+                for _ in range(_JERK_ROUNDS):
+                    tau_k = h_k / max(v_k + math.sqrt(u_next), _V_REST_MPS) + extra
+                    a_k = min(a_max, a_prev + half_j * (tau_prev + tau_k))
+                    u_prev, u_next = u_next, max(u_k + h_k * a_k, 0.0)
+                    if u_next == u_prev:  # a fixed point: the remaining rounds repeat it
+                        break
+                if u_next >= u_at[k + 1] or fixed[k + 1]:  # merged into the profile, or a held point
+                    break
+                ramp[k + 1] = min(ramp[k + 1], u_next)
+                if a_k >= a_max:
+                    line_key[k + 1] = min(line_key[k + 1], u_next - 2.0 * a_max * s_at[k + 1])
+                    break
+                if k + 2 >= n:
+                    break
+                k, u_k, a_prev, tau_prev = k + 1, u_next, a_k, tau_k
         line = np.minimum.accumulate(line_key) + 2.0 * self.a_max * self.s
         return np.asarray(np.minimum(np.minimum(u, ramp), line), dtype=np.float64)
 
