@@ -25,14 +25,14 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tracked_ems.bags.reader import BagReader
+from tracked_ems.bags.reader import BagReader, RawMessage
 from tracked_ems.replay.compare import (
     SETPOINT_FIELDS,
     Tolerance,
@@ -44,7 +44,7 @@ from tracked_ems.replay.compare import (
     setpoint_values,
 )
 from tracked_ems.replay.headless import HeadlessGraph
-from tracked_ems.ros.convert import SetpointSample
+from tracked_ems.ros.convert import SetpointSample, path_points_from_cdr
 from tracked_ems.ros.topics import (
     GRAPH_TOPICS,
     INPUT_TOPICS,
@@ -58,6 +58,10 @@ from tracked_ems.ros.topics import (
 )
 
 NOTHING_TO_COMPARE = "nothing recorded to compare"
+
+# Inputs read straight from their CDR bytes into what the subscribing node's conversion takes
+# (ros/convert.py), skipping rclpy's message objects: a local path is ~800 of them (5 ms).
+CDR_VIEWS: dict[str, Callable[[bytes], Any]] = {TOPIC_PATH: path_points_from_cdr}
 
 
 @dataclass
@@ -146,6 +150,14 @@ def _check_inputs(reader: BagReader, compare: bool) -> tuple[str, ...]:
     return inputs
 
 
+def decode_input(raw: RawMessage, cls: Any, bag: object) -> Any:
+    """An input message as fed to the graph: its CDR view (``CDR_VIEWS``) where its bytes have that
+    layout, else ``raw`` deserialised by rclpy (``decode``)."""
+    view = CDR_VIEWS.get(raw.topic)
+    msg = None if view is None else view(raw.data)
+    return decode(raw, cls, bag) if msg is None else msg
+
+
 def stamp_ns(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
@@ -176,7 +188,7 @@ def replay_bag(
             while plans and plans[0][0] < raw.time_ns:
                 graph.feed(TOPIC_CHARGE_PLAN, plans.pop(0)[1])
                 counts[TOPIC_CHARGE_PLAN] += 1
-            graph.feed(raw.topic, decode(raw, classes[raw.topic], reader.path), raw.time_ns)
+            graph.feed(raw.topic, decode_input(raw, classes[raw.topic], reader.path), raw.time_ns)
             counts[raw.topic] += 1
         loop_wall = time.perf_counter() - loop_started
         setpoints, decisions = first_per_stamp(

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import array
 import math
+import struct
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -73,7 +74,11 @@ MODE_VALUES = frozenset(mode.value for mode in Mode)  # what a message's mode fi
 # ------------------------------------------------------------------ helpers
 def stamp_to_s(stamp: Any) -> float:
     """builtin_interfaces/Time -> seconds."""
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+    return _seconds(stamp.sec, stamp.nanosec)
+
+
+def _seconds(sec: int, nanosec: int) -> float:
+    return float(sec) + 1e-9 * float(nanosec)
 
 
 def time_msg(t_s: float) -> Time:
@@ -161,15 +166,88 @@ def path_msg(x_m: ArrayLike, y_m: ArrayLike, t_s: float, frame_id: str, depart_t
     return msg
 
 
+@dataclass(frozen=True)
+class PathPoints:
+    """What ``path_from_msg`` reads of a nav_msgs/Path, read straight from its CDR bytes by
+    ``path_points_from_cdr`` (offline replay hands it to the planner's callback in place of the
+    message: rclpy builds some 800 Python objects for a 158-pose path, ~5 ms)."""
+
+    t_s: float  # header stamp
+    frame_id: str
+    x_m: FloatArray  # pose positions, in order
+    y_m: FloatArray
+    first_pose_t_s: float  # the first pose's stamp (nan: no poses)
+
+
 def path_from_msg(msg: Any) -> PathSample:
-    """Points of a local path; at least two, finite."""
+    """Points of a local path (a nav_msgs/Path or its PathPoints); at least two, finite."""
+    points = msg if isinstance(msg, PathPoints) else _path_points(msg)
+    if points.x_m.size < 2:
+        raise InputError(f"local path has {points.x_m.size} pose(s), needs at least 2")
+    x_m = _floats(points.x_m, "path.poses.x")
+    y_m = _floats(points.y_m, "path.poses.y")
+    return PathSample(points.t_s, points.frame_id, x_m, y_m, max(points.t_s, points.first_pose_t_s))
+
+
+def _path_points(msg: Any) -> PathPoints:
     poses = list(msg.poses)
-    if len(poses) < 2:
-        raise InputError(f"local path has {len(poses)} pose(s), needs at least 2")
-    x_m = _floats([pose.pose.position.x for pose in poses], "path.poses.x")
-    y_m = _floats([pose.pose.position.y for pose in poses], "path.poses.y")
-    t_s = stamp_to_s(msg.header.stamp)
-    return PathSample(t_s, str(msg.header.frame_id), x_m, y_m, max(t_s, stamp_to_s(poses[0].header.stamp)))
+    return PathPoints(stamp_to_s(msg.header.stamp), str(msg.header.frame_id),
+                      np.array([pose.pose.position.x for pose in poses], dtype=np.float64),
+                      np.array([pose.pose.position.y for pose in poses], dtype=np.float64),
+                      stamp_to_s(poses[0].header.stamp) if poses else math.nan)  # fmt: skip
+
+
+_CDR_LITTLE_ENDIAN = b"\x00\x01"  # the encapsulation header of plain little-endian CDR (XCDR1)
+_POSE_BYTES = 56  # geometry_msgs/Pose: position (3) and orientation (4) float64
+
+
+def path_points_from_cdr(data: bytes) -> PathPoints | None:
+    """A nav_msgs/Path's PathPoints from its CDR bytes (numpy views of the pose array, no per-pose
+    objects); None where the bytes are not the layout read here (big-endian, poses whose frame ids
+    differ in length, cut short or malformed): deserialise those with rclpy."""
+    size = len(data)
+    if size < 20 or data[:2] != _CDR_LITTLE_ENDIAN:
+        return None
+    base = 4  # CDR aligns relative to the body, after the encapsulation header
+
+    def string_end(at: int) -> int:  # a CDR string at ``at`` (4-aligned): length (with its NUL), bytes
+        length = int(struct.unpack_from("<I", data, base + at)[0])
+        end: int = at + 4 + length
+        if length == 0 or base + end > size or data[base + end - 1] != 0:
+            raise ValueError("not a CDR string")
+        return end
+
+    try:
+        sec, nanosec = struct.unpack_from("<iI", data, base)
+        frame_end = string_end(8)
+        frame_id = data[base + 12:base + frame_end - 1].decode("utf-8")
+        at = (frame_end + 3) & ~3
+        (count,) = struct.unpack_from("<I", data, base + at)
+        at += 4
+        t_s = _seconds(sec, nanosec)
+        if count == 0:
+            return PathPoints(t_s, frame_id, np.zeros(0), np.zeros(0), math.nan)
+        first_sec, first_nanosec = struct.unpack_from("<iI", data, base + at)
+        pose_frame_len = string_end(at + 8) - at - 12  # with its NUL
+        first_xy = (at + 12 + pose_frame_len + 7) & ~7
+        # every later pose starts 8-aligned (after the float64s before it): one stride when their frame ids
+        # are as long as the first's
+        stride = ((12 + pose_frame_len + 7) & ~7) + _POSE_BYTES
+        rest, n_rest = first_xy + _POSE_BYTES, count - 1
+        if base + rest + n_rest * stride > size:
+            return None
+        xy = np.zeros((0, 2))
+        if n_rest:
+            lengths = np.ndarray((n_rest,), "<u4", data, base + rest + 8, (stride,))
+            if np.any(lengths != pose_frame_len):
+                return None
+            xy = np.ndarray((n_rest, 2), "<f8", data, base + rest + stride - _POSE_BYTES, (stride, 8))
+    except (struct.error, ValueError):  # UnicodeDecodeError is a ValueError
+        return None
+    first = np.frombuffer(data, "<f8", 2, base + first_xy)
+    return PathPoints(t_s, frame_id, np.concatenate((first[:1], xy[:, 0])).astype(np.float64),
+                      np.concatenate((first[1:], xy[:, 1])).astype(np.float64),
+                      _seconds(first_sec, first_nanosec))  # fmt: skip
 
 
 @dataclass(frozen=True)

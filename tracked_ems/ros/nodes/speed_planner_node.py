@@ -67,7 +67,7 @@ class SpeedPlannerNode(GraphNode):
         self.attributes = convert.path_attributes_from_msg(msg)
         self.planner, self.geometry = None, None
 
-    def on_path(self, msg: Path) -> None:
+    def on_path(self, msg: Path | convert.PathPoints) -> None:  # PathPoints: offline replay (replay.offline)
         path = convert.path_from_msg(msg)
         self.check_stamp(topics.TOPIC_PATH, path.t_s)
         self.path, self.geometry, self.planner, self.s_near = path, None, None, None
