@@ -164,3 +164,28 @@ def test_grade_at_interpolates_between_points_and_keeps_the_first_of_merged_poin
     assert grade == pytest.approx([0.0, 0.05, 0.1, 0.15, 0.2])
     with pytest.raises(InputError, match="one value per input path point"):
         grade_at_rad(geometry, [0.0, 0.1], [0.0])
+
+
+def test_the_same_state_again_is_not_planned_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A standing vehicle (a stop's dwell, a parked one) asks for the same plan every cycle: the last
+    plan comes back unplanned; any other bit of the state (-0.0 speed included) plans afresh."""
+    import tracked_ems.planning.local_planner as local_planner
+
+    calls: list[float] = []
+    real = local_planner.plan_speed
+
+    def counting(*args: object, **kwargs: object) -> SpeedProfile:
+        calls.append(float(kwargs["v0_mps"]))  # type: ignore[arg-type]
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(local_planner, "plan_speed", counting)
+    planner = LocalPlanner(straight(), P)
+    first = planner.plan_from(50.0, 0.0, 0.0)
+    assert planner.plan_from(50.0, 0.0, 0.0) is first and len(calls) == 1
+    for state in ((50.0, -0.0, 0.0), (50.0, 0.0, 0.0), (50.5, 0.0, 0.0), (50.5, 1.0, 0.0), (50.5, 1.0, 0.1)):
+        planner.plan_from(*state)
+    assert len(calls) == 6
+    planner.plan_from(50.5, 1.0, 0.1, stop_clearance_m=3.0)
+    assert len(calls) == 7
+    fresh = LocalPlanner(straight(), P).plan_from(50.0, 0.0, 0.0)
+    assert first.v_mps.tobytes() == fresh.v_mps.tobytes() and first.t_s.tobytes() == fresh.t_s.tobytes()

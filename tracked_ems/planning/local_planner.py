@@ -8,6 +8,7 @@ plan starts from the state the previous plan led to, successive plans join smoot
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Sequence
 from dataclasses import replace
 
@@ -75,6 +76,7 @@ class LocalPlanner:
         # Eq. (1) limit per point (curvature, global and per-point caps), for the window's caps.
         self._v_limit_ext = speed_limit_mps(self._kappa, params, self._vmax_ext)
         self._u_limit_ext = self._v_limit_ext**2
+        self._last: tuple[bytes, SpeedProfile] | None = None  # the last plan and its state, bit for bit
 
     def _position(self, s_now_m: float) -> float:
         if not np.isfinite(s_now_m):
@@ -92,11 +94,21 @@ class LocalPlanner:
         ``s_m`` of the result starts at ``s_now_m`` (reduced modulo the loop length on a closed
         path, so it may exceed ``length_m`` further on). Stops closer ahead than
         ``stop_clearance_m`` (default ``params.min_segment_m``) count as served: a driver that
-        has dwelt at a stop passes its stop tolerance here to move on.
+        has dwelt at a stop passes its stop tolerance here to move on. The same state as the last
+        call's (a vehicle standing, as at a stop's dwell) gives the last plan, not planned again.
         """
         p = self.params
         clearance = p.min_segment_m if stop_clearance_m is None else float(stop_clearance_m)
         s0 = self._position(float(s_now_m))
+        state = struct.pack("<4d", s0, float(v_now_mps), float(a_now_mps2), clearance)
+        if self._last is not None and self._last[0] == state:
+            return self._last[1]
+        profile = self._plan(s0, float(v_now_mps), float(a_now_mps2), clearance)
+        self._last = (state, profile)
+        return profile
+
+    def _plan(self, s0: float, v_now_mps: float, a_now_mps2: float, clearance: float) -> SpeedProfile:
+        p = self.params
         s_ext = self._s
         horizon = s0 + p.window_m
         stop_at: float | None = None

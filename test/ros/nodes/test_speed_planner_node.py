@@ -58,3 +58,35 @@ def test_node_plans_equal_the_drivers_own(planner_node) -> None:  # type: ignore
         state = driver.step(state, own)
     assert dwelt >= 10, "the run should include the first stop's dwell"
     assert worst < 1e-9
+
+
+def test_node_replans_only_when_its_inputs_changed(planner_node, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A vehicle standing on its path: one plan, sent again every cycle (stamped anew, the same
+    profile bit for bit); moving, or a new path, plans again."""
+    import tracked_ems.planning.local_planner as local_planner
+
+    calls: list[int] = []
+    real = local_planner.plan_speed
+    monkeypatch.setattr(local_planner, "plan_speed", lambda *a, **k: calls.append(1) or real(*a, **k))
+    node = planner_node
+    sent: list[object] = []
+    node.publish = lambda _pub, msg: sent.append(msg)
+    x = np.arange(0.0, 200.0, 2.0)
+
+    def odom(t_s: float, x_m: float, v_mps: float = 0.0) -> object:
+        return convert.odom_msg(t_s, x_m, 0.0, 0.0, v_mps, 0.0, "map", "base_link")
+
+    node.on_path(convert.path_msg(x, np.zeros_like(x), 1000.0, "map"))
+    for t in range(1000, 1006):
+        node.on_odom(odom(float(t), 10.0))
+    assert len(calls) == 1 and len(sent) == 6
+    profiles = [convert.speed_profile_from_msg(msg) for msg in sent]
+    assert [p.t_s for p in profiles] == [float(t) for t in range(1000, 1006)]
+    assert len({(p.profile.v_mps.tobytes(), p.profile.t_s.tobytes(), p.profile.s_m.tobytes()) for p in profiles}) == 1
+    node.on_odom(odom(1006.0, 12.0))  # moved
+    assert len(calls) == 2
+    node.on_odom(odom(1007.0, 12.0, 0.5))  # moving
+    assert len(calls) == 3
+    node.on_path(convert.path_msg(x, np.zeros_like(x), 1008.0, "map"))  # the same points, a new path
+    node.on_odom(odom(1008.0, 12.0, 0.5))
+    assert len(calls) == 4 and len(sent) == 9
