@@ -73,6 +73,7 @@ class HeadlessGraph:
             try_shutdown()
             raise
         self.routes: dict[str, list[Callable[[Any], None]]] = {}
+        self.time_ns: int | None = None  # the nodes' clock (set_time)
         for node in self.nodes:
             for sub in node.subscriptions:
                 self.routes.setdefault(sub.topic_name, []).append(sub.callback)
@@ -81,7 +82,7 @@ class HeadlessGraph:
         """Deliver ``msg`` on ``topic`` and everything it causes, first in first out. ``time_ns``
         (the bag's log time) is the nodes' clock meanwhile, as /clock would be live: a stamp far ahead
         of it is refused as on the vehicle."""
-        if time_ns is not None:
+        if time_ns is not None and time_ns != self.time_ns:  # a period's inputs share their log time
             self.set_time(time_ns)
         self.queue.append((topic, msg))
         while self.queue:
@@ -102,6 +103,7 @@ class HeadlessGraph:
         """Every node's clock reads ``time_ns`` (sim time, as the live graph's /clock sets it)."""
         from rclpy.time import Time
 
+        self.time_ns = time_ns
         now = Time(nanoseconds=max(int(time_ns), 0))
         for node in self.nodes:
             clock = node.get_clock()
