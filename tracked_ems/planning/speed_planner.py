@@ -321,6 +321,7 @@ class _JerkLimiter:
         given, higher speeds, which is conservative); an odd number of rounds ends conservative.
         """
         lowered = v_sq
+        rise = np.diff(v_sq) / self.ds
         for _ in range(_JERK_ROUNDS):
             v = np.sqrt(lowered)
             v_sum = v[:-1] + v[1:]
@@ -328,7 +329,7 @@ class _JerkLimiter:
                 tau = np.where(v_sum > _V_REST_MPS, self.h / v_sum, np.inf)
             tau[0] += self.tau_before
             allowance = np.concatenate(([0.0], np.cumsum(self.j * (tau[:-1] + tau[1:]))))
-            slope = np.diff(v_sq) / self.ds + allowance
+            slope = rise + allowance
             if not np.all(np.isfinite(slope)):
                 return v_sq.copy()
             # Point 0's own condition bounds the first slope from below; it enters as a leading
@@ -405,7 +406,9 @@ def hardest_braking_sq(s_m: FloatArray, v0_mps: float, a0_mps2: float, d_max_mps
             w_sq = u_i + h_i * acc
             if w_sq <= 0.0:
                 break
-            w = w_sq**0.5
+            w, w_before = w_sq**0.5, w
+            if w == w_before:  # a fixed point: the remaining rounds repeat it
+                break
         if w_sq <= 0.0:
             break
         out[i + 1] = w_sq
