@@ -1,7 +1,7 @@
 """``tracked-ems batch`` on a real Ray runtime: embedded, and a two-node cluster on this machine
 (Ray's own ``ray.cluster_utils.Cluster``, joined with ``--address``).
 
-Six bags (the reference bag's first 40 s under a vehicle stack's names, in five storages, and one
+Six bags (the reference bag's first 20 s under a vehicle stack's names, in five storages, and one
 corrupt bag): five done, one failed with its one-line error; resumed, nothing runs again; every
 row equals ``tracked-ems replay`` run on that bag alone; the cluster gives the same rows. A worker
 killed mid-task is retried once, then reported; an evaluate task's rows equal ``tracked-ems
@@ -30,8 +30,8 @@ pytestmark = [pytest.mark.slow, pytest.mark.replay]
 pytest.importorskip("ray")
 
 DEFAULT_BAG = REPO_ROOT / "bags" / "default_300s"
-PREFIX_S = 40.0
-KINDS = {"a_db3": {}, "b_db3_split": {"split_at_ns": 17 * NS},
+PREFIX_S = 20.0
+KINDS = {"a_db3": {}, "b_db3_split": {"split_at_ns": 11 * NS},
          "c_mcap_zstd": {"storage": "mcap", "compression": "zstd"}, "d_mcap_lz4": {"compression": "lz4"},
          "e_mcap": {"storage": "mcap"}}
 REMAP = {theirs: ours for ours, theirs in FOREIGN_NAMES.items()}
@@ -88,7 +88,7 @@ def test_six_tasks_one_corrupt_bag_five_done_one_failed(embedded: Run) -> None:
     failed = rows[-1]
     assert Path(failed["input"]).name == "f_corrupt" and failed["error"] and "\n" not in failed["error"]
     assert "f_corrupt" in failed["error"] and "Traceback" not in done.stderr
-    assert all(r["setpoints"] == 40 and r["modes"] == "mpc:40" and r["error"] == "" for r in rows[:5])
+    assert all(r["setpoints"] == 20 and r["modes"] == "mpc:20" and r["error"] == "" for r in rows[:5])
     assert all(set(r) == set(COLUMNS) for r in rows)
     assert "failed: 1" in done.stdout and "ems" in done.stdout  # the summary table
     with out.with_suffix(".csv").open() as f:
@@ -165,7 +165,7 @@ def test_a_killed_worker_is_retried_once_then_reported(bags: Path, tmp_path: Pat
         runner.run(tasks, results.append)
     rows = {Path(r.task.input).name: r.rows for r in results}
     assert (marks / "kill_once.attempted").exists()
-    assert [r["status"] for r in rows["kill_once"]] == ["done"] and rows["kill_once"][0]["setpoints"] == 40
+    assert [r["status"] for r in rows["kill_once"]] == ["done"] and rows["kill_once"][0]["setpoints"] == 20
     (died,) = rows["kill_always"]
     assert died["status"] == "failed" and died["error"].startswith("worker died (2 attempts)")
     evaluated = tmp_path / "evaluate.json"

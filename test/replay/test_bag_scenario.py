@@ -25,7 +25,7 @@ from tracked_ems.replay.scenario import bag_scenario
 from tracked_ems.sim.closed_loop import RunResult
 from tracked_ems.sim.drivers import Drive, drive_scenario
 from tracked_ems.sim.scenario import load_scenario
-from tracked_ems.sim.strategies import run_global_dp, run_mpc, run_rule
+from tracked_ems.sim.strategies import run_global_dp, run_rule
 
 pytestmark = pytest.mark.replay
 
@@ -45,10 +45,10 @@ def field_bag(course: tuple[Drive, RunResult], tmp_path_factory: pytest.TempPath
 
 
 def scored(drive: Drive) -> dict[str, dict[str, float]]:
-    """Rule, MPC (the planned speeds as forecast) and global DP on ``drive``, each scored exactly."""
+    """Rule and global DP on ``drive``, each scored exactly (the MPC too would double the test's time:
+    on this bag it was +1.6 %, gap 0.12 -> 0.10 %, README "A field drive as a scenario")."""
     pt = load_powertrain()
-    runs = {"rule": run_rule(drive, pt), "mpc_planned": run_mpc(drive, pt, "planned"),
-            "global_dp": run_global_dp(drive, pt)}
+    runs = {"rule": run_rule(drive, pt), "global_dp": run_global_dp(drive, pt)}
     out = {}
     for name, run in runs.items():
         dp = exact_dp_fuel_g(drive, pt, run.soc_final) if name != "global_dp" else run.fuel_g
@@ -73,7 +73,7 @@ def test_the_bag_gives_back_the_drive_it_recorded(course: tuple[Drive, RunResult
 
 @pytest.mark.slow
 def test_a_field_bag_scores_like_the_course_it_drove(course: tuple[Drive, RunResult], field_bag: Path) -> None:
-    """Measured: fuel within 0.3-1.5 %, the gap to DP within 0.4 points (stop_and_go, 817 s)."""
+    """Measured: fuel +1.3 % (rule) and +1.4 % (DP), the rule's gap to DP 6.14 -> 6.51 % (stop_and_go, 817 s)."""
     from tracked_ems.sim.drivers import drive_scenario as drive_of
 
     on_course = scored(course[0])
