@@ -128,3 +128,41 @@ def test_bad_odometry_in_a_bag_is_one_line_naming_topic_and_time(
     text = str(err.value)
     assert "\n" not in text and str(bag) in text and says in text
     assert "/vehicle/odom at t = 6.7" in text  # odometry sample 37 at 10 Hz after the bag's start at 3 s
+
+
+Quaternion = tuple[float, float, float, float]
+
+
+def odometry_only(tmp_path: Path, name: str, stamps_ns: list[int], quaternion: Quaternion) -> Path:
+    from bag_samples import header
+
+    from tracked_ems.bags.messages import new_message, serialize
+    from tracked_ems.ros.topics import GRAPH_TOPICS, TOPIC_ODOM
+
+    messages = []
+    for t_ns in stamps_ns:
+        msg = new_message("nav_msgs/msg/Odometry", header=header(t_ns, "odom"))
+        q = msg.pose.pose.orientation
+        q.x, q.y, q.z, q.w = quaternion
+        messages.append((FOREIGN_NAMES[TOPIC_ODOM], t_ns, serialize(msg), GRAPH_TOPICS[TOPIC_ODOM]))
+    return write_foreign_bag(tmp_path / name, messages)
+
+
+@pytest.mark.parametrize(("stamps", "quaternion", "says"), [
+    ([NS, 2 * NS], (0.0, 0.0, 0.0, 0.0), "is not a rotation"),
+    ([NS], (0.0, 0.0, 0.0, 1.0), "has 1 message(s); a drive needs at least 2"),
+    ([NS, NS + 90_000 * NS], (0.0, 0.0, 0.0, 1.0), "more than 86400 s"),
+])
+def test_a_hostile_odometry_is_one_line(tmp_path: Path, stamps: list[int], quaternion: Quaternion, says: str) -> None:
+    bag = odometry_only(tmp_path, "hostile", stamps, quaternion)
+    with pytest.raises(InputError) as err:
+        bag_scenario(bag, REMAP)
+    assert says in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_parked_vehicle_is_a_drive_of_standstill(tmp_path: Path) -> None:
+    bag = odometry_only(tmp_path, "parked", [NS + k * NS // 10 for k in range(300)], (0.0, 0.0, 0.0, 1.0))
+    found = bag_scenario(bag, REMAP)
+    assert found.scenario.speed_mps.max() == 0.0 and found.scenario.rolling_resistance is None
+    assert found.info["rolling_resistance_source"].startswith("vehicle default")
+    assert drive_scenario(found.scenario).distance_m == 0.0
