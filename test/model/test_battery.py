@@ -1,6 +1,9 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from tracked_ems.errors import InputError
 from tracked_ems.model.battery import (
     Battery,
     battery_power_from_dsoc_w,
@@ -8,6 +11,7 @@ from tracked_ems.model.battery import (
     soc_rate_per_s,
     terminal_voltage_v,
 )
+from tracked_ems.model.maps import interp_at
 from tracked_ems.model.powertrain import load_powertrain
 
 CAPACITY_AS = 96 * 3600.0
@@ -70,3 +74,38 @@ def test_hard_limits_stop_charge_and_discharge():
     assert pack.discharge_limit_w(pack.params.soc_hard_min) == 0.0
     assert pack.charge_limit_w(pack.params.soc_hard_max) == 0.0
     assert pack.charge_limit_w(0.7) == pack.params.p_charge_max_w
+
+
+def _bits(x):
+    return np.asarray(x, dtype=np.float64).view(np.int64)
+
+
+@settings(max_examples=300, deadline=None)
+@given(soc=st.floats(-0.1, 1.1), p=st.lists(st.floats(-2e5, 2e5), min_size=1, max_size=50), dt=st.floats(0.01, 10.0))
+def test_soc_next_from_one_soc_is_the_array_path_to_the_bit(soc, p, dt):
+    bat = load_powertrain().battery
+    p_batt = np.array(p)
+    try:
+        expected = bat.soc_next(np.array(soc), p_batt, dt)  # an array SOC takes the array path
+    except InputError:
+        with pytest.raises(InputError):
+            bat.soc_next(soc, p_batt, dt)
+        return
+    assert np.array_equal(_bits(bat.soc_next(soc, p_batt, dt)), _bits(expected))
+    assert np.array_equal(_bits([bat.soc_next(soc, float(x), dt) for x in p]), _bits(expected))
+    assert np.array_equal(_bits(bat.soc_next(np.float64(soc), p_batt[:1], dt)), _bits(expected[:1]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(steps=st.lists(st.floats(1e-3, 10.0), min_size=1, max_size=12), start=st.floats(-10.0, 10.0),
+       data=st.data())
+def test_interp_at_is_np_interp_to_the_bit(steps, start, data):
+    xp = start + np.cumsum([0.0, *steps])
+    if not np.all(np.diff(xp) > 0):
+        return
+    fp = np.array(data.draw(st.lists(st.floats(-1e3, 1e3), min_size=xp.size, max_size=xp.size)))
+    xs = data.draw(st.lists(st.one_of(st.floats(xp[0] - 1.0, xp[-1] + 1.0), st.sampled_from(xp.tolist())),
+                            min_size=1, max_size=20))
+    got = [interp_at(x, xp.tolist(), fp.tolist()) for x in xs]
+    assert np.array_equal(_bits(got), _bits(np.interp(np.array(xs), xp, fp)))
+    assert np.array_equal(_bits(got), _bits([np.interp(x, xp, fp) for x in xs]))  # one point: numpy's other branch

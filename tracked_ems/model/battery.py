@@ -7,13 +7,14 @@ charge resistance by the sign of the power.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tracked_ems.errors import InputError
-from tracked_ems.model.maps import ComponentMaps
+from tracked_ems.model.maps import ComponentMaps, interp_at
 from tracked_ems.model.params import BatteryParams
 
 FloatArray = NDArray[np.float64]
@@ -69,6 +70,16 @@ class Battery:
     voc_table_v: FloatArray
     r_dis_table_ohm: FloatArray
     r_chg_table_ohm: FloatArray
+    # the tables as Python floats, for the one-SOC path of ``soc_next`` (plain float arithmetic)
+    _soc_list: list[float] = field(init=False, repr=False, compare=False)
+    _voc_list: list[float] = field(init=False, repr=False, compare=False)
+    _r_dis_list: list[float] = field(init=False, repr=False, compare=False)
+    _r_chg_list: list[float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name, table in (("_soc_list", self.soc_table), ("_voc_list", self.voc_table_v),
+                            ("_r_dis_list", self.r_dis_table_ohm), ("_r_chg_list", self.r_chg_table_ohm)):
+            object.__setattr__(self, name, np.asarray(table, dtype=np.float64).tolist())
 
     @classmethod
     def from_maps(cls, params: BatteryParams, maps: ComponentMaps) -> Battery:
@@ -94,7 +105,36 @@ class Battery:
 
     def soc_next(self, soc: ArrayLike, p_batt_w: ArrayLike, dt_s: float) -> FloatArray:
         """Eq. (6) with this pack's Voc(SOC), R(SOC) and capacity."""
+        if isinstance(soc, float):
+            return self._soc_next_at(soc, p_batt_w, dt_s)
         return soc_next(soc, self.voc_v(soc), self.r_ohm(soc, p_batt_w), p_batt_w, self.capacity_as, dt_s)
+
+    def _soc_next_at(self, soc: float, p_batt_w: ArrayLike, dt_s: float) -> FloatArray:
+        """``soc_next`` from one SOC (the plant, a DP rollout step): Voc and both resistances as floats,
+        then the same operations as ``soc_next`` in the same order, per power; the same bits."""
+        voc = interp_at(soc, self._soc_list, self._voc_list)
+        r_dis = interp_at(soc, self._soc_list, self._r_dis_list)
+        r_chg = interp_at(soc, self._soc_list, self._r_chg_list)
+        cap = self.params.capacity_ah * SECONDS_PER_HOUR
+        if isinstance(p_batt_w, float):
+            r = r_dis if p_batt_w >= 0.0 else r_chg
+            disc = voc * voc - 4.0 * r * p_batt_w
+            if disc < 0:
+                raise InputError(f"battery power above the pack's maximum Voc^2/(4R): {p_batt_w:.0f} W")
+            return np.asarray(soc + dt_s * (-(voc - math.sqrt(disc)) / (2.0 * r * cap)))
+        p = np.asarray(p_batt_w, dtype=np.float64)
+        discharging = p >= 0.0
+        disc = np.where(discharging, 4.0 * r_dis, 4.0 * r_chg)  # 4 R, then 4 R P: as (4.0 * r) * p
+        disc *= p
+        np.subtract(voc * voc, disc, out=disc)  # voc**2 of an array is voc * voc
+        if (disc < 0).any():
+            raise InputError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p):.0f} W")
+        rate = np.sqrt(disc, out=disc)
+        rate -= voc  # -(voc - s) is s - voc exactly (IEEE subtraction is sign-symmetric)
+        rate /= np.where(discharging, 2.0 * r_dis * cap, 2.0 * r_chg * cap)
+        rate *= dt_s
+        rate += soc
+        return rate
 
     def terminal_voltage_v(self, soc: ArrayLike, p_batt_w: ArrayLike) -> FloatArray:
         """Terminal voltage at this SOC under ``p_batt_w`` (the open-circuit voltage at 0 W)."""

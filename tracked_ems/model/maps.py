@@ -146,6 +146,28 @@ class Map2D:
         return cls(speeds, torques, table)
 
 
+def interp_at(x: float, xp: list[float], fp: list[float]) -> float:
+    """``np.interp(x, xp, fp)`` for one float in plain float arithmetic, the same value to the bit:
+    numpy's cases in its order (ends clamped, a node returns its value, else slope (x - xp[j]) + fp[j],
+    retried from the upper node if that is NaN); ~10x cheaper than the numpy call for one point."""
+    if math.isnan(x):
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x > xp[-1]:
+        return fp[-1]
+    j = bisect_right(xp, x) - 1  # xp[j] <= x < xp[j + 1], or the last node
+    if j == len(xp) - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    y = slope * (x - xp[j]) + fp[j]
+    if math.isnan(y):
+        y = slope * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(y) and fp[j] == fp[j + 1]:
+            y = fp[j]
+    return y
+
+
 @dataclass(frozen=True)
 class Curve:
     """A piecewise-linear curve y(x), clamped at its ends."""
