@@ -102,6 +102,8 @@ def test_backward_equals_the_reference_to_the_bit(demand, soc_grid, cost, same_s
     terminal = np.repeat(terminal, n_speed // columns, axis=1)
     ctg = SMALL.backward(demand, soc_grid, terminal, cost)
     np.testing.assert_array_equal(ctg.values, backward_ref(SMALL, demand, soc_grid, terminal, cost))
+    if same_speeds:  # the same cost given over SOC alone
+        np.testing.assert_array_equal(SMALL.backward(demand, soc_grid, terminal[:, 0], cost).values, ctg.values)
 
 
 @settings(max_examples=60, deadline=None)
@@ -135,6 +137,20 @@ def test_rollout_is_decide_stage_after_stage(demand, soc_grid, soc, speed):
             choice.soc_next, choice.end_speed_rpm, choice.p_gen_w, choice.fuel_g)
         s, n = choice.soc_next, choice.end_speed_rpm
     assert path.feasible
+
+
+@settings(max_examples=40, deadline=None)
+@given(p_req=st.floats(-150e3, 180e3), soc=st.floats(0.45, 0.95), speed=st.floats(1400.0, 4000.0),
+       on_grid=st.integers(-1, 11), w_fuel=st.sampled_from([1.0, 0.5]), data=st.data())
+def test_default_grid_decide_equals_the_reference(p_req, soc, speed, on_grid, w_fuel, data):
+    """The default grid, demands beyond the battery's limits (NaN next SOC), speeds off the grid's ends."""
+    if on_grid >= 0:
+        speed = float(DEFAULT.speed_grid_rpm[on_grid])
+    soc_grid = np.linspace(0.6, 0.8, 9)
+    values = np.array(data.draw(st.lists(st.floats(-1e4, 1e4), min_size=9 * 12, max_size=9 * 12))).reshape(9, 12)
+    soc_next = DEFAULT.battery_step(np.array([soc]), p_req)[0]
+    expected = choice_ref(DEFAULT, values, soc_grid, soc_next, DEFAULT.transitions_from(np.array([speed])), w_fuel)
+    assert as_tuple(DEFAULT.decide(values, soc_grid, p_req, soc, speed, StageCost(w_fuel=w_fuel))) == expected
 
 
 def test_default_grid_backward_equals_the_reference_on_a_real_demand():

@@ -18,6 +18,7 @@ actual, off-grid state by one exact step plus the interpolated cost-to-go.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,6 +180,9 @@ class DpEngine:
         )
         self._offsets = _offset_blocks(self.grid_transitions.end_index)
         self._fuel_cache: dict[tuple[int, float], _StageFuel] = {}
+        g = self.grid_transitions
+        self._grid_rows = [_start_row(g.end_index[a], g.fuel_g[a], g.generator_torque_nm[a])
+                           for a in range(self.speed_grid_rpm.size)]
 
     def transitions_from(self, start_rpm: FloatArray) -> Transitions:
         """Eq. (15)-(16) for every start speed, reachable grid end speed and power level."""
@@ -223,12 +227,17 @@ class DpEngine:
         Regenerated power the battery cannot take goes to the brakes; otherwise the battery power
         must be within its charge and discharge limits. Shape (..., powers).
         """
-        bat = self.powertrain.battery
+        bat = self.powertrain.battery.params
+        if isinstance(p_req_w, float):  # one demand (a decision): the same values from float arithmetic
+            p_raw = p_req_w - self.power_grid_w
+            p_batt = np.maximum(p_raw, -bat.p_charge_max_w)
+            ok = (p_raw >= -bat.p_charge_max_w - max(0.0, -p_req_w)) & (p_batt <= bat.p_discharge_max_w)
+            return p_batt, ok
         demand = np.asarray(p_req_w, dtype=float)
         p_raw = demand[..., None] - self.power_grid_w  # (..., powers)
         brake_room = np.maximum(0.0, -demand)[..., None]
-        p_batt = np.maximum(p_raw, -bat.params.p_charge_max_w)
-        ok = (p_raw >= -bat.params.p_charge_max_w - brake_room) & (p_batt <= bat.params.p_discharge_max_w)
+        p_batt = np.maximum(p_raw, -bat.p_charge_max_w)
+        ok = (p_raw >= -bat.p_charge_max_w - brake_room) & (p_batt <= bat.p_discharge_max_w)
         return p_batt, ok
 
     def battery_step(self, soc: FloatArray, p_req_w: float | FloatArray) -> FloatArray:
@@ -248,20 +257,22 @@ class DpEngine:
         return np.asarray(np.where(ok[..., None], nxt, np.nan), dtype=np.float64)
 
     @staticmethod
-    def _soc_interp(soc_grid: FloatArray, soc: FloatArray, finite: bool = False
+    def _soc_interp(soc_grid: FloatArray, soc: FloatArray, finite: bool = False, steps: FloatArray | None = None
                     ) -> tuple[IntArray, FloatArray, FloatArray]:
         """Linear interpolation of a cost-to-go at ``soc``: lower indices, weights and an additive term.
 
         Beyond the grid (grids lie inside the EMS window, so this includes leaving the window):
         the boundary value plus the steep window penalty; NaN SOC (infeasible battery power): +inf.
-        ``finite``: the caller knows ``soc`` has no NaN (the NaN handling is then skipped).
+        ``finite``: the caller knows ``soc`` has no NaN (the NaN handling is then skipped). ``steps``:
+        ``np.diff(soc_grid)``, the cell widths, when the caller has them (the same numbers).
         """
         # The same values as np.clip and np.searchsorted over the whole grid at fewer, cheaper calls:
         # searching the inner nodes gives the lower index directly (NaN: the last cell, as before).
         x = np.minimum(np.maximum(soc, soc_grid[0]), soc_grid[-1])
         idx = np.searchsorted(soc_grid[1:-1], x)
-        lo = soc_grid[idx]
-        w = (x - lo) / (soc_grid[idx + 1] - lo)
+        lo = soc_grid.take(idx)
+        w = x - lo
+        w /= (soc_grid.take(idx + 1) - lo) if steps is None else steps.take(idx)
         if finite:
             return idx, w, SOC_WINDOW_PENALTY_PER_SOC * np.abs(soc - x)
         nan = np.isnan(soc)
@@ -327,7 +338,8 @@ class DpEngine:
     def backward(
         self, p_req_w: FloatArray, soc_grid: FloatArray, terminal: FloatArray, cost: StageCost | None = None
     ) -> CostToGo:
-        """Cost-to-go for stages 0..N given the demand of each stage and the terminal cost over SOC.
+        """Cost-to-go for stages 0..N given the demand of each stage and the terminal cost: over SOC and
+        speed (n_soc, n_speed), or over SOC alone (n_soc,), the same at every speed.
 
         Battery transitions and their interpolation weights do not depend on the cost-to-go, so
         they are computed for blocks of stages at once; the recursion itself is two gathers, a sum
@@ -335,27 +347,34 @@ class DpEngine:
         """
         stage_cost = cost if cost is not None else StageCost()
         demand = np.asarray(p_req_w, dtype=float)
-        if demand.ndim != 1 or not np.all(np.isfinite(demand)):
+        if demand.ndim != 1 or not np.isfinite(demand).all():
             raise InputError("DP: demand must be a finite 1-D sequence of powers in W")
         grid = np.asarray(soc_grid, dtype=float)
-        if grid.size < 2 or np.any(np.diff(grid) <= 0):
+        steps = np.diff(grid)
+        if grid.size < 2 or (steps <= 0).any():
             raise InputError("DP: SOC grid must have >= 2 strictly increasing points")
         n_speed = self.speed_grid_rpm.size
-        end_cost = np.asarray(terminal, dtype=float).reshape(grid.size, n_speed)
-        if not np.all(np.isfinite(end_cost)):
+        end_cost = np.asarray(terminal, dtype=float)
+        if not np.isfinite(end_cost).all():
             raise InputError("DP: terminal cost must be finite (g) at every SOC grid point and speed")
         values_t = np.empty((demand.size + 1, n_speed, grid.size))  # speed-major: see _stage_values
-        values_t[-1] = end_cost.T
-        same_speeds = bool(np.all(end_cost == end_cost[:, :1]))  # MPC and global DP: a cost over SOC only
+        if end_cost.shape == grid.shape:  # MPC and global DP: a cost over SOC only
+            values_t[-1] = end_cost
+            same_speeds = True
+        else:
+            end_cost = end_cost.reshape(grid.size, n_speed)
+            values_t[-1] = end_cost.T
+            same_speeds = bool(np.all(end_cost == end_cost[:, :1]))
         soc_cost = stage_cost.w_soc_per_s * (grid - stage_cost.soc_target) ** 2 * self.dt_s
         fuel = self._stage_fuel(grid.size, stage_cost.w_fuel)
         work = np.empty((2, n_speed, self.power_grid_w.size, grid.size))
         per_block = min(STAGE_BLOCK, max(1, STAGE_BLOCK_ELEMENTS // (grid.size * self.power_grid_w.size)))
         for block_end in range(demand.size, 0, -per_block):
-            block = np.arange(max(0, block_end - per_block), block_end)
-            idx, w, extra = self._soc_interp(grid, self._battery_steps_t(grid, demand[block]))  # (block, n_pow, n_soc)
-            for j in range(block.size - 1, -1, -1):
-                k = int(block[j])
+            first = max(0, block_end - per_block)
+            idx, w, extra = self._soc_interp(grid, self._battery_steps_t(grid, demand[first:block_end]),
+                                             steps=steps)  # (block, n_pow, n_soc)
+            for k in range(block_end - 1, first - 1, -1):
+                j = k - first
                 values_t[k] = self._stage_values(values_t[k + 1], idx[j], w[j], extra[j], soc_cost, fuel, work,
                                                  same_speeds and k == demand.size - 1)
         return CostToGo(grid, values_t.transpose(0, 2, 1))
@@ -370,18 +389,23 @@ class DpEngine:
         torque, power, fuel = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
         socs[0], speeds[0] = soc, speed_rpm
         p_batt, ok = self.battery_power_w(np.asarray(p_req_w, dtype=float)[:n])  # every step's at once
-        all_ok: NDArray[np.bool_] = np.all(ok, axis=1)
-        bat = self.powertrain.battery
+        all_ok = np.all(ok, axis=1).tolist()
+        bat, dt_s, w_fuel = self.powertrain.battery, self.dt_s, stage_cost.w_fuel
+        soc_grid = ctg.soc_grid
+        steps = np.diff(soc_grid)
+        values = ctg.values
         start: int | Transitions = self._start(speed_rpm)
+        soc_k = float(soc)
         for k in range(n):
-            soc_next = bat.soc_next(socs[k], p_batt[k], self.dt_s)
+            soc_next = bat.soc_next(soc_k, p_batt[k], dt_s)  # one SOC: the plain-float path
             if not all_ok[k]:
                 soc_next = np.where(ok[k], soc_next, np.nan)
-            best = self._best(ctg.values[k + 1], ctg.soc_grid, soc_next, start, stage_cost.w_fuel, bool(all_ok[k]))
+            best = self._best(values[k + 1], soc_grid, soc_next, start, w_fuel, all_ok[k], steps)
             if best is None:
                 return Rollout(socs, speeds, torque, power, fuel, False)
             choice, start = best
-            socs[k + 1], speeds[k + 1] = choice.soc_next, choice.end_speed_rpm
+            soc_k = choice.soc_next
+            socs[k + 1], speeds[k + 1] = soc_k, choice.end_speed_rpm
             torque[k], power[k], fuel[k] = choice.generator_torque_nm, choice.p_gen_w, choice.fuel_g
         return Rollout(socs, speeds, torque, power, fuel, True)
 
@@ -396,44 +420,74 @@ class DpEngine:
     ) -> Choice | None:
         """Best first control from the actual state (SOC and engine speed off the grid); None if infeasible."""
         stage_cost = cost if cost is not None else StageCost()
-        soc_next = self.battery_step(np.array([soc]), p_req_w)[0]  # (n_pow,)
-        best = self._best(values_next, soc_grid, soc_next, self._start(speed_rpm), stage_cost.w_fuel)
+        p_batt, ok = self.battery_power_w(float(p_req_w))  # (n_pow,): as battery_step for one SOC
+        soc_next = self.powertrain.battery.soc_next(float(soc), p_batt, self.dt_s)
+        finite = bool(ok.all())
+        if not finite:
+            soc_next = np.where(ok, soc_next, np.nan)
+        best = self._best(values_next, soc_grid, soc_next, self._start(speed_rpm), stage_cost.w_fuel, finite)
         return None if best is None else best[0]
 
     def _start(self, speed_rpm: float) -> int | Transitions:
         """A start speed on the grid (within 1e-6 rpm) as its index, else its own transitions."""
-        on_grid = int(np.argmin(np.abs(self.speed_grid_rpm - speed_rpm)))
-        if abs(self.speed_grid_rpm[on_grid] - speed_rpm) < 1e-6:
-            return on_grid
+        grid = self.speed_grid_rpm
+        cells = float((speed_rpm - grid[0]) / (grid[1] - grid[0]))
+        if math.isfinite(cells):  # the nearest node: the only one that can be within 1e-6 rpm
+            on_grid = min(max(round(cells), 0), grid.size - 1)
+            if abs(grid[on_grid] - speed_rpm) < 1e-6:
+                return on_grid
         return self.transitions_from(np.array([speed_rpm]))
 
     def _best(self, values_next: FloatArray, soc_grid: FloatArray, soc_next: FloatArray, start: int | Transitions,
-              w_fuel: float, finite: bool = False) -> tuple[Choice, int] | None:
+              w_fuel: float, finite: bool = False, steps: FloatArray | None = None) -> tuple[Choice, int] | None:
         """The cheapest (end speed, power) from ``start`` given the next SOC of each power level, and
-        the end speed's grid index; None if nothing is feasible. ``finite``: no NaN in ``soc_next``."""
+        the end speed's grid index; None if nothing is feasible. ``finite``: no NaN in ``soc_next``;
+        ``steps``: the SOC grid's cell widths (``_soc_interp``)."""
         if isinstance(start, int):
-            g = self.grid_transitions
-            end, fuel_g, torque = g.end_index[start], g.fuel_g[start], g.generator_torque_nm[start]
+            row = self._grid_rows[start]
         else:
-            end, fuel_g, torque = start.end_index[0], start.fuel_g[0], start.generator_torque_nm[0]
-        idx, w, extra = self._soc_interp(soc_grid, soc_next, finite)
-        reached = np.take(values_next.T, np.maximum(end, 0), axis=0)  # (n_off, n_soc): the end speeds in reach
-        lo = np.take(reached, idx, axis=1)
-        v_next = lo + w * (np.take(reached, idx + 1, axis=1) - lo) + extra  # (n_off, n_pow)
-        q = w_fuel * fuel_g + np.where(end[:, None] >= 0, v_next, np.inf)
-        flat = int(np.argmin(q))
+            row = _start_row(start.end_index[0], start.fuel_g[0], start.generator_torque_nm[0])
+        idx, w, extra = self._soc_interp(soc_grid, soc_next, finite, steps)
+        reached = values_next.T.take(row.safe_end, axis=0)  # (n_off, n_soc): the end speeds in reach
+        lo = reached.take(idx, axis=1)
+        v_next = reached.take(idx + 1, axis=1)  # then lo + w (hi - lo) + extra, in that order
+        v_next -= lo
+        v_next *= w
+        v_next += lo
+        v_next += extra  # (n_off, n_pow)
+        if row.unreachable.size:
+            v_next[row.unreachable] = np.inf
+        q = (row.fuel_g if w_fuel == 1.0 else w_fuel * row.fuel_g) + v_next  # 1 x fuel is fuel
+        flat = int(q.argmin())
         d, u = divmod(flat, q.shape[1])
-        if not q[d, u] < INFEASIBLE_COST:
+        cost = float(q[d, u])
+        if not cost < INFEASIBLE_COST:
             return None
+        end = int(row.end[d])
         choice = Choice(
-            end_speed_rpm=float(self.speed_grid_rpm[end[d]]),
-            generator_torque_nm=float(torque[d, u]),
+            end_speed_rpm=float(self.speed_grid_rpm[end]),
+            generator_torque_nm=float(row.torque_nm[d, u]),
             p_gen_w=float(self.power_grid_w[u]),
-            fuel_g=float(fuel_g[d, u]),
+            fuel_g=float(row.fuel_g[d, u]),
             soc_next=float(soc_next[u]),
-            cost=float(q[d, u]),
+            cost=cost,
         )
-        return choice, int(end[d])
+        return choice, end
+
+
+@dataclass(frozen=True)
+class _StartRow:
+    """One start speed's transitions as ``_best`` reads them."""
+
+    end: IntArray  # (n_off,) end speed index, -1 where unreachable
+    safe_end: IntArray  # (n_off,) the same with 0 for -1 (a valid gather; those rows are then set to +inf)
+    unreachable: IntArray  # offsets with end -1
+    fuel_g: FloatArray  # (n_off, n_pow)
+    torque_nm: FloatArray  # (n_off, n_pow)
+
+
+def _start_row(end: IntArray, fuel_g: FloatArray, torque_nm: FloatArray) -> _StartRow:
+    return _StartRow(end, np.maximum(end, 0), np.flatnonzero(end < 0), fuel_g, torque_nm)
 
 
 @dataclass(frozen=True)

@@ -108,8 +108,7 @@ class GlobalDp:
 
     def _solve(self, lo: float, hi: float, points: int) -> CostToGo:
         soc_grid = soc_grid_with(lo, hi, points, self.soc_final)
-        terminal = self.params.terminal_penalty_g_per_soc * np.abs(soc_grid - self.soc_final)
-        terminal = np.repeat(terminal[:, None], self.engine.speed_grid_rpm.size, axis=1)
+        terminal = self.params.terminal_penalty_g_per_soc * np.abs(soc_grid - self.soc_final)  # over SOC only
         return self.engine.backward(self.p_req_w, soc_grid, terminal)
 
     def decide(self, inputs: EmsInputs, dt_s: float) -> Decision:

@@ -178,9 +178,7 @@ class Mpc:
             self.charge_value_now = adapted_charge_value(self.charge_value_now, self.charge_value, inputs.soc,
                                                          aim, gain, dt_s)
         grid = local_soc_grid(inputs.soc, self.reach, self.params.soc_points, lim.soc_min, lim.soc_max)
-        terminal = np.repeat(self.terminal_cost(grid, inputs.route)[:, None],
-                             self.engine.speed_grid_rpm.size, axis=1)
-        ctg = self.engine.backward(forecast[1:horizon], grid, terminal, self.stage_cost)
+        ctg = self.engine.backward(forecast[1:horizon], grid, self.terminal_cost(grid, inputs.route), self.stage_cost)
         choice = self.engine.decide(ctg.values[0], grid, float(forecast[0]), inputs.soc, inputs.engine_speed_rpm,
                                     self.stage_cost)
         elapsed = time.perf_counter() - started
