@@ -326,12 +326,8 @@ class DpEngine:
                 part = tmp[: hi_a - lo_a]
                 np.add(fuel_b, v[lo_a + shift:hi_a + shift], out=part)
                 np.minimum(best[lo_a:hi_a], part, out=best[lo_a:hi_a])
-        m = best.shape[1]
-        while m > 1:  # min over powers: fold the upper half onto the lower, contiguous per start
-            h = m // 2
-            np.minimum(best[:, :h], best[:, m - h:m], out=best[:, :h])
-            m -= h
-        out: FloatArray = np.minimum(best[:, 0], INFEASIBLE_COST)
+        out: FloatArray = np.minimum.reduce(best, axis=1)  # min over powers (exact in any order)
+        np.minimum(out, INFEASIBLE_COST, out=out)
         out += soc_cost
         return out
 
