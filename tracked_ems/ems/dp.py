@@ -303,7 +303,7 @@ class DpEngine:
         Speed-major layout, SOC last: ``next_t`` is V_{k+1} as (n_speed, n_soc); ``idx``, ``w``, ``extra``
         interpolate it at each (power, SOC), shape (n_pow, n_soc). V_{k+1} is interpolated once per
         (end speed, power); a speed offset then shifts start onto end speeds, so each offset is a
-        slice, and the min runs over offsets first, then over powers by halving; ``work`` is
+        slice, and the min runs over offsets first, then over powers (one reduce); ``work`` is
         (2, n_speed, n_pow, n_soc) scratch. The same sums as one gather over every (start, offset,
         power) and the same min, so the result is identical to the last bit. ``same_speeds``: V_{k+1}
         is the same at every end speed (a terminal cost over SOC only), so the cheapest fuel over the
