@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tracked_ems.errors import InputError
@@ -81,6 +81,7 @@ def _bits(x):
 
 
 @settings(max_examples=300, deadline=None)
+@example(soc=-0.0, p=[0.0], dt=1.0)  # -(0.0) / R is -0.0, and -0.0 + -0.0 stays -0.0
 @given(soc=st.floats(-0.1, 1.1), p=st.lists(st.floats(-2e5, 2e5), min_size=1, max_size=50), dt=st.floats(0.01, 10.0))
 def test_soc_next_from_one_soc_is_the_array_path_to_the_bit(soc, p, dt):
     bat = load_powertrain().battery

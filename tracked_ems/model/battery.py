@@ -129,9 +129,8 @@ class Battery:
         np.subtract(voc * voc, disc, out=disc)  # voc**2 of an array is voc * voc
         if (disc < 0).any():
             raise InputError(f"battery power above the pack's maximum Voc^2/(4R): {np.max(p):.0f} W")
-        rate = np.sqrt(disc, out=disc)
-        rate -= voc  # -(voc - s) is s - voc exactly (IEEE subtraction is sign-symmetric)
-        rate /= np.where(discharging, 2.0 * r_dis * cap, 2.0 * r_chg * cap)
+        rate = np.subtract(voc, np.sqrt(disc, out=disc), out=disc)
+        rate /= np.where(discharging, -(2.0 * r_dis * cap), -(2.0 * r_chg * cap))  # -(a) / b is a / -b exactly
         rate *= dt_s
         rate += soc
         return rate
