@@ -80,14 +80,19 @@ def _bits(x):
     return np.asarray(x, dtype=np.float64).view(np.int64)
 
 
+def soc_next_ref(bat, soc, p_batt, dt):
+    """The composition Battery.soc_next replaced: eq. (6) on voc_v and r_ohm, array by array."""
+    return soc_next(soc, bat.voc_v(soc), bat.r_ohm(soc, p_batt), p_batt, bat.capacity_as, dt)
+
+
 @settings(max_examples=300, deadline=None)
 @example(soc=-0.0, p=[0.0], dt=1.0)  # -(0.0) / R is -0.0, and -0.0 + -0.0 stays -0.0
 @given(soc=st.floats(-0.1, 1.1), p=st.lists(st.floats(-2e5, 2e5), min_size=1, max_size=50), dt=st.floats(0.01, 10.0))
-def test_soc_next_from_one_soc_is_the_array_path_to_the_bit(soc, p, dt):
+def test_soc_next_from_one_soc_is_the_reference_to_the_bit(soc, p, dt):
     bat = load_powertrain().battery
     p_batt = np.array(p)
     try:
-        expected = bat.soc_next(np.array(soc), p_batt, dt)  # an array SOC takes the array path
+        expected = soc_next_ref(bat, np.array(soc), p_batt, dt)
     except InputError:
         with pytest.raises(InputError):
             bat.soc_next(soc, p_batt, dt)
@@ -95,6 +100,23 @@ def test_soc_next_from_one_soc_is_the_array_path_to_the_bit(soc, p, dt):
     assert np.array_equal(_bits(bat.soc_next(soc, p_batt, dt)), _bits(expected))
     assert np.array_equal(_bits([bat.soc_next(soc, float(x), dt) for x in p]), _bits(expected))
     assert np.array_equal(_bits(bat.soc_next(np.float64(soc), p_batt[:1], dt)), _bits(expected[:1]))
+
+
+@settings(max_examples=200, deadline=None)
+@given(socs=st.lists(st.floats(-0.1, 1.1), min_size=1, max_size=30),
+       p=st.lists(st.floats(-2e5, 2e5), min_size=1, max_size=20), dt=st.floats(0.01, 10.0))
+def test_soc_next_over_a_soc_grid_is_the_reference_to_the_bit(socs, p, dt):
+    """As the DP lays it out: (demands, powers, 1) against a SOC grid, and (SOC, 1) against powers."""
+    bat = load_powertrain().battery
+    s, p_batt = np.array(socs), np.array(p)
+    for soc_arr, p_arr in ((s[None, None, :], p_batt[None, :, None]), (s[:, None], p_batt[None, :]), (s, p_batt[0])):
+        try:
+            expected = soc_next_ref(bat, soc_arr, p_arr, dt)
+        except InputError:
+            with pytest.raises(InputError):
+                bat.soc_next(soc_arr, p_arr, dt)
+            continue
+        assert np.array_equal(_bits(bat.soc_next(soc_arr, p_arr, dt)), _bits(expected))
 
 
 @settings(max_examples=300, deadline=None)

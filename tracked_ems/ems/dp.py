@@ -250,11 +250,14 @@ class DpEngine:
         nxt = self.powertrain.battery.soc_next(s, p_batt[..., None, :], self.dt_s)
         return np.asarray(np.where(ok[..., None, :], nxt, np.nan), dtype=np.float64)
 
-    def _battery_steps_t(self, soc: FloatArray, p_req_w: FloatArray) -> FloatArray:
-        """``battery_step`` for a sequence of demands laid out (demands, powers, soc): the same values."""
+    def _battery_steps_t(self, soc: FloatArray, p_req_w: FloatArray) -> tuple[FloatArray, bool]:
+        """``battery_step`` for a sequence of demands laid out (demands, powers, soc): the same values;
+        and whether every power level is feasible (then there is no NaN to mask)."""
         p_batt, ok = self.battery_power_w(p_req_w)
         nxt = self.powertrain.battery.soc_next(soc[None, None, :], p_batt[..., None], self.dt_s)
-        return np.asarray(np.where(ok[..., None], nxt, np.nan), dtype=np.float64)
+        if ok.all():
+            return nxt, True
+        return np.asarray(np.where(ok[..., None], nxt, np.nan), dtype=np.float64), False
 
     @staticmethod
     def _soc_interp(soc_grid: FloatArray, soc: FloatArray, finite: bool = False, steps: FloatArray | None = None
@@ -347,8 +350,8 @@ class DpEngine:
             raise InputError("DP: demand must be a finite 1-D sequence of powers in W")
         grid = np.asarray(soc_grid, dtype=float)
         steps = np.diff(grid)
-        if grid.size < 2 or (steps <= 0).any():
-            raise InputError("DP: SOC grid must have >= 2 strictly increasing points")
+        if grid.size < 2 or not (steps > 0).all():  # NaN fails too: the block's NaN-free shortcut needs that
+            raise InputError("DP: SOC grid must have >= 2 strictly increasing (finite) points")
         n_speed = self.speed_grid_rpm.size
         end_cost = np.asarray(terminal, dtype=float)
         if not np.isfinite(end_cost).all():
@@ -367,8 +370,8 @@ class DpEngine:
         per_block = min(STAGE_BLOCK, max(1, STAGE_BLOCK_ELEMENTS // (grid.size * self.power_grid_w.size)))
         for block_end in range(demand.size, 0, -per_block):
             first = max(0, block_end - per_block)
-            idx, w, extra = self._soc_interp(grid, self._battery_steps_t(grid, demand[first:block_end]),
-                                             steps=steps)  # (block, n_pow, n_soc)
+            soc_next, finite = self._battery_steps_t(grid, demand[first:block_end])  # (block, n_pow, n_soc)
+            idx, w, extra = self._soc_interp(grid, soc_next, finite, steps)
             for k in range(block_end - 1, first - 1, -1):
                 j = k - first
                 values_t[k] = self._stage_values(values_t[k + 1], idx[j], w[j], extra[j], soc_cost, fuel, work,

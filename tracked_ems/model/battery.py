@@ -104,24 +104,28 @@ class Battery:
         return np.asarray(np.where(np.asarray(p_batt_w) >= 0.0, r_dis, r_chg), dtype=np.float64)
 
     def soc_next(self, soc: ArrayLike, p_batt_w: ArrayLike, dt_s: float) -> FloatArray:
-        """Eq. (6) with this pack's Voc(SOC), R(SOC) and capacity."""
-        if isinstance(soc, float):
-            return self._soc_next_at(soc, p_batt_w, dt_s)
-        return soc_next(soc, self.voc_v(soc), self.r_ohm(soc, p_batt_w), p_batt_w, self.capacity_as, dt_s)
+        """Eq. (6) with this pack's Voc(SOC), R(SOC) and capacity.
 
-    def _soc_next_at(self, soc: float, p_batt_w: ArrayLike, dt_s: float) -> FloatArray:
-        """``soc_next`` from one SOC (the plant, a DP rollout step): Voc and both resistances as floats,
-        then the same operations as ``soc_next`` in the same order, per power; the same bits."""
-        voc = interp_at(soc, self._soc_list, self._voc_list)
-        r_dis = interp_at(soc, self._soc_list, self._r_dis_list)
-        r_chg = interp_at(soc, self._soc_list, self._r_chg_list)
+        The same operations in the same order as the module's ``soc_next(soc, voc_v(soc), r_ohm(soc, p),
+        ...)``, so the same bits, with fewer passes: Voc and both resistances are looked up once per
+        SOC (as floats for one SOC: the plant, a DP rollout step), 4 R and 2 R C_b per SOC too."""
         cap = self.params.capacity_ah * SECONDS_PER_HOUR
-        if isinstance(p_batt_w, float):
-            r = r_dis if p_batt_w >= 0.0 else r_chg
-            disc = voc * voc - 4.0 * r * p_batt_w
-            if disc < 0:
-                raise InputError(f"battery power above the pack's maximum Voc^2/(4R): {p_batt_w:.0f} W")
-            return np.asarray(soc + dt_s * (-(voc - math.sqrt(disc)) / (2.0 * r * cap)))
+        if isinstance(soc, float):
+            voc: float | FloatArray = interp_at(soc, self._soc_list, self._voc_list)
+            r_dis: float | FloatArray = interp_at(soc, self._soc_list, self._r_dis_list)
+            r_chg: float | FloatArray = interp_at(soc, self._soc_list, self._r_chg_list)
+            if isinstance(p_batt_w, float):
+                r = r_dis if p_batt_w >= 0.0 else r_chg
+                disc = voc * voc - 4.0 * r * p_batt_w
+                if disc < 0:
+                    raise InputError(f"battery power above the pack's maximum Voc^2/(4R): {p_batt_w:.0f} W")
+                return np.asarray(soc + dt_s * (-(voc - math.sqrt(disc)) / (2.0 * r * cap)))
+            s: float | FloatArray = soc
+        else:
+            s = np.asarray(soc, dtype=np.float64)
+            voc = np.interp(s, self.soc_table, self.voc_table_v)
+            r_dis = np.interp(s, self.soc_table, self.r_dis_table_ohm)
+            r_chg = np.interp(s, self.soc_table, self.r_chg_table_ohm)
         p = np.asarray(p_batt_w, dtype=np.float64)
         discharging = p >= 0.0
         disc = np.where(discharging, 4.0 * r_dis, 4.0 * r_chg)  # 4 R, then 4 R P: as (4.0 * r) * p
@@ -132,7 +136,7 @@ class Battery:
         rate = np.subtract(voc, np.sqrt(disc, out=disc), out=disc)
         rate /= np.where(discharging, -(2.0 * r_dis * cap), -(2.0 * r_chg * cap))  # -(a) / b is a / -b exactly
         rate *= dt_s
-        rate += soc
+        rate += s
         return rate
 
     def terminal_voltage_v(self, soc: ArrayLike, p_batt_w: ArrayLike) -> FloatArray:
