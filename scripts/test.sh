@@ -19,10 +19,13 @@ echo "[test] ruff check tracked_ems test"
 ruff check tracked_ems test || failed+=(ruff)
 echo "[test] ruff: $(elapsed "$t0") s"
 
-t0="$(now)"
-echo "[test] mypy tracked_ems"
-mypy tracked_ems || failed+=(mypy)
-echo "[test] mypy: $(elapsed "$t0") s"
+# mypy (one core, ~40 s without its cache) runs beside pytest, whose workers wait on wall-clock
+# node processes much of the time (niced: the timing tests keep the CPU); its output follows pytest's
+t_mypy="$(now)"
+mypy_log="$(mktemp)"
+echo "[test] mypy tracked_ems (beside pytest)"
+nice -n 19 mypy tracked_ems > "$mypy_log" 2>&1 &
+mypy_pid=$!
 
 t0="$(now)"
 echo "[test] pytest test $*"
@@ -31,6 +34,13 @@ echo "[test] pytest test $*"
 # LONG_FIRST; --no-loadscope-reorder keeps that order), each worker its own ROS_DOMAIN_ID
 python -m pytest test -n 3 --dist loadfile --no-loadscope-reorder --durations=25 "$@" || failed+=(pytest)
 echo "[test] pytest: $(elapsed "$t0") s"
+
+mypy_status=0
+wait "$mypy_pid" || mypy_status=$?
+cat "$mypy_log"
+rm -f "$mypy_log"
+((mypy_status == 0)) || failed+=(mypy)
+echo "[test] mypy: done $(elapsed "$t_mypy") s after it started"
 
 if ((${#failed[@]})); then
     echo "[test] FAILED: ${failed[*]}" >&2

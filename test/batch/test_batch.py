@@ -144,10 +144,11 @@ def test_a_two_node_cluster_gives_the_same_rows(embedded: tuple[Path, subprocess
     assert without_wall(rows_of(out)) == without_wall(rows_of(embedded[0]))
 
 
-def test_a_killed_worker_is_retried_once_then_reported(bags: Path, tmp_path: Path,
+def test_a_killed_worker_is_retried_once_then_reported(bags: Path, cluster: str, tmp_path: Path,
                                                        capfd: pytest.CaptureFixture[str]) -> None:
-    """In this process, with a setup hook that kills the worker (test/batch_faults.py). The evaluate
-    task beside them: its rows equal ``tracked-ems evaluate`` on the same bag, every figure exactly."""
+    """From this process on the two-node cluster, with a setup hook that kills the worker
+    (test/batch_faults.py). The evaluate task beside them: its rows equal ``tracked-ems evaluate``
+    on the same bag, every figure exactly."""
     from tracked_ems.batch.runner import RayRunner
 
     for name in ("kill_once", "kill_always"):
@@ -161,7 +162,7 @@ def test_a_killed_worker_is_retried_once_then_reported(bags: Path, tmp_path: Pat
     results: list[TaskResult] = []
     env = {"worker_process_setup_hook": "batch_faults.install",
            "env_vars": {"BATCH_FAULTS_DIR": str(marks), "PYTHONPATH": str(TEST_DIR)}}
-    with RayRunner(workers=2, runtime_env=env) as runner:
+    with RayRunner(workers=2, address=cluster, runtime_env=env) as runner:
         runner.run(tasks, results.append)
     rows = {Path(r.task.input).name: r.rows for r in results}
     assert (marks / "kill_once.attempted").exists()
