@@ -19,12 +19,14 @@ echo "[test] ruff check tracked_ems test"
 ruff check tracked_ems test || failed+=(ruff)
 echo "[test] ruff: $(elapsed "$t0") s"
 
-# mypy (one core, ~40 s without its cache) runs beside pytest, whose workers wait on wall-clock
-# node processes much of the time (niced: the timing tests keep the CPU); its output follows pytest's
+# mypy (one core, ~35 s without its cache) runs beside pytest, whose workers wait on wall-clock
+# node processes much of the time: niced, and only after the first MYPY_DELAY_S, while the long
+# timing-sensitive node tests (collected first) run alone; its output follows pytest's
+MYPY_DELAY_S="${TRACKED_EMS_MYPY_DELAY_S:-$(( $# ? 0 : 150 ))}"  # a subset of the tests (arguments): at once
 t_mypy="$(now)"
 mypy_log="$(mktemp)"
-echo "[test] mypy tracked_ems (beside pytest)"
-nice -n 19 mypy tracked_ems > "$mypy_log" 2>&1 &
+echo "[test] mypy tracked_ems (beside pytest, after ${MYPY_DELAY_S} s)"
+(sleep "$MYPY_DELAY_S"; exec nice -n 19 mypy tracked_ems) > "$mypy_log" 2>&1 &
 mypy_pid=$!
 
 t0="$(now)"

@@ -50,7 +50,7 @@ class RayRunner:
         self.ray = ray
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = min(workers, cpus) if workers else cpus
-        self.nodes = len([node for node in ray.nodes() if node.get("Alive")])  # type: ignore[no-untyped-call]
+        self.nodes = len([node for node in ray.nodes() if node.get("Alive")])
         self.address = address
         self.remote = ray.remote(num_cpus=1, max_retries=RETRIES, retry_exceptions=False)(_execute)
 
