@@ -74,10 +74,8 @@ def test_the_bag_gives_back_the_drive_it_recorded(course: tuple[Drive, RunResult
 @pytest.mark.slow
 def test_a_field_bag_scores_like_the_course_it_drove(course: tuple[Drive, RunResult], field_bag: Path) -> None:
     """Measured: fuel +1.3 % (rule) and +1.4 % (DP), the rule's gap to DP 6.14 -> 6.51 % (stop_and_go, 817 s)."""
-    from tracked_ems.sim.drivers import drive_scenario as drive_of
-
     on_course = scored(course[0])
-    on_bag = scored(drive_of(bag_scenario(field_bag, REMAP).scenario))
+    on_bag = scored(drive_scenario(bag_scenario(field_bag, REMAP).scenario))
     for name, ref in on_course.items():
         got = on_bag[name]
         print(f"{name}: course {ref['fuel_g']:.1f} g (gap {ref['gap_pct']:.2f} %), bag {got['fuel_g']:.1f} g "

@@ -4,6 +4,7 @@ and summed up per setting and strategy for the terminal."""
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -59,18 +60,13 @@ def save(json_path: str | Path, csv_path: str | Path | None, rows: Sequence[Row]
     _atomic(Path(json_path), json.dumps({**meta, **counts, "columns": list(COLUMNS), "rows": clean}, indent=1,
                                         allow_nan=False) + "\n")
     if csv_path is not None:
-        lines: list[str] = []
-
-        class _Sink:
-            def write(self, text: str) -> None:
-                lines.append(text)
-
-        writer = csv.DictWriter(_Sink(), fieldnames=COLUMNS, lineterminator="\n")
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=COLUMNS, lineterminator="\n")
         writer.writeheader()
         for r in clean:
             writer.writerow({k: "" if r[k] is None else (repr(r[k]) if isinstance(r[k], float) else r[k])
                              for k in COLUMNS})
-        _atomic(Path(csv_path), "".join(lines))
+        _atomic(Path(csv_path), text.getvalue())
 
 
 def summary_table(rows: Sequence[Row]) -> str:

@@ -52,7 +52,8 @@ class Setting:
             return None
         from tracked_ems.ems.mpc import MpcParams, load_mpc_params
 
-        names = {f.name: f.type for f in fields(MpcParams)}
+        names = {f.name for f in fields(MpcParams)}
+        configured = load_mpc_params()
         changes: dict[str, Any] = {}
         for node, param, value in self.assignments:
             name = param.removeprefix(EVALUATE_PREFIX)
@@ -60,8 +61,8 @@ class Setting:
                 target = f"{EVALUATE_NODE}:{EVALUATE_PREFIX}<field>"
                 raise InputError(f"--sweep {node}:{param}: evaluate mode sweeps {target}"
                                  f" of the MPC only ({', '.join(sorted(names))}); replay mode takes any node parameter")
-            changes[name] = _typed(value, getattr(load_mpc_params(), name), f"{node}:{param}")
-        return replace(load_mpc_params(), **changes)  # its own checks: a value out of range is an InputError
+            changes[name] = _typed(value, getattr(configured, name), f"{node}:{param}")
+        return replace(configured, **changes)  # its own checks: a value out of range is an InputError
 
 
 def _typed(text: str, default: Any, where: str) -> Any:

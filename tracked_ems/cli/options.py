@@ -18,7 +18,7 @@ def add_remap_option(parser: argparse.ArgumentParser, what: str = "the bag's") -
 
 
 def remaps_from_args(items: list[str]) -> dict[str, str]:
-    """``/odom:=/vehicle/odom`` -> {"/odom": "/vehicle/odom"}; a malformed or repeated one is an InputError."""
+    """``FROM:=TO`` (the bag's name := ours) -> {FROM: TO}; a malformed or repeated one is an InputError."""
     out: dict[str, str] = {}
     for item in items:
         bag_name, sep, ours = item.partition(":=")

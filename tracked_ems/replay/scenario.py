@@ -57,16 +57,6 @@ class BagDrive:
     info: dict[str, Any] = field(default_factory=dict)  # what came from where (JSON ``derived_from_bag``)
 
 
-class _Where:
-    """Names sample ``i`` of the binned odometry in an error: bag, topic, log time."""
-
-    def __init__(self, bag: str, t_s: FloatArray) -> None:
-        self.bag, self.t_s = bag, t_s
-
-    def __call__(self, i: int) -> str:
-        return f"{self.bag}: {TOPIC_ODOM} at t = {self.t_s[min(i, self.t_s.size - 1)]:.3f} s"
-
-
 def bag_scenario(path: str | Path, remap: Mapping[str, str] | None = None,
                  vehicle: VehicleParams | None = None) -> BagDrive:
     """The drive recorded in the bag at ``path`` as a speed-trace scenario (see the module docstring)."""
@@ -112,11 +102,14 @@ def bag_scenario(path: str | Path, remap: Mapping[str, str] | None = None,
         raise InputError(f"{path}: {TOPIC_ODOM} has {len(odom)} message(s); a drive needs at least 2")
     samples = np.array(odom)
     t_s, speed, yaw, grade, kappa, info = _binned(samples, paths)
-    where = _Where(str(path), t_s)
+
+    def where(i: int) -> str:  # sample i of the binned odometry in an error: bag, topic, log time
+        return f"{path}: {TOPIC_ODOM} at t = {t_s[min(i, t_s.size - 1)]:.3f} s"
+
     info.update({"bag": str(path), "odometry_messages": len(odom), "samples": int(t_s.size), "bin_s": BIN_S,
                  "reversing_share": float(np.mean(samples[:, 3] < 0.0)), "paths": len(paths)})
     rolling = _rolling(t_s, speed, grade, yaw, battery, genset, vehicle, info)
-    scenario = trace_scenario(name, t_s - t_s[0], speed, grade, str(path), where=lambda i: where(i),
+    scenario = trace_scenario(name, t_s - t_s[0], speed, grade, str(path), where=where,
                               yaw_rate_radps=yaw, curvature_1pm=kappa, rolling_resistance=rolling,
                               measured=rolling is not None)
     return BagDrive(scenario, info)
